@@ -236,15 +236,38 @@ def _check_evaluation(evaluation: str) -> None:
                           f" (expected one of {', '.join(EVALUATIONS)})")
 
 
+#: "auto" evaluation also takes the LU when the RCM bandwidth is at most this x sqrt(n):
+#: grid-like (planar) models, where the LU's fill stays near-linear (the 300x300
+#: gridworld product: 234k unknowns, 4.2M factor entries, 1.0 s) while BiCGSTAB
+#: needs many seconds to reach the certified accuracy
+PLANAR_BANDWIDTH_FACTOR = 8.0
+
+
 def _choose_evaluation(mdp: MDP, policy: np.ndarray, evaluation: str) -> str:
-    """"auto": the sparse LU for small or narrow-band systems, else BiCGSTAB
+    """"auto": the sparse LU for small, narrow-band or grid-like systems, else BiCGSTAB
     (:func:`ltlmdp.linalg.choose_method`)."""
-    return linalg.choose_method(_policy_matrix(mdp, policy), evaluation)
+    if evaluation != "auto":
+        return evaluation
+    a = _policy_matrix(mdp, policy)
+    n = a.shape[0]
+    if n <= linalg.DIRECT_MIN_STATES:
+        return "direct"
+    bw = linalg.rcm_bandwidth(a)
+    if n * bw <= linalg.DIRECT_FILL_BUDGET or bw <= PLANAR_BANDWIDTH_FACTOR * np.sqrt(n):
+        return "direct"
+    return "iterative"
 
 
 def _evaluate(mdp: MDP, w: np.ndarray, gamma: float, policy: np.ndarray,
               mode: str = "direct", u0: np.ndarray | None = None) -> np.ndarray:
-    """``(I - gamma P_pi)^{-1} W``: sparse LU, or BiCGSTAB with a certified error bound.
+    """``(I - gamma P_pi)^{-1} W``: sparse LU, or BiCGSTAB with a certified error bound."""
+    return _evaluate_timed(mdp, w, gamma, policy, mode, u0)[0]
+
+
+def _evaluate_timed(mdp: MDP, w: np.ndarray, gamma: float, policy: np.ndarray,
+                    mode: str = "direct", u0: np.ndarray | None = None
+                    ) -> tuple[np.ndarray, float, float]:
+    """:func:`_evaluate`, also returning (seconds in BiCGSTAB, seconds in the LU; 0 if unused).
 
     Because ``||(I - gamma P_pi)^{-1}||_inf <= 1 / (1 - gamma)``, an iterate with
     residual ``r`` is within ``||r||_inf / (1 - gamma)`` of the exact solution;
@@ -253,16 +276,45 @@ def _evaluate(mdp: MDP, w: np.ndarray, gamma: float, policy: np.ndarray,
     """
     n = mdp.n_states
     a = sp.identity(n, format="csr", dtype=np.float64) - gamma * _policy_matrix(mdp, policy)
+    t_iter = 0.0
     if mode == "iterative":
+        t0 = time.perf_counter()
         target = EVAL_REL_TOL * _scale(w, gamma)
         x = None if u0 is None else np.asarray(u0, dtype=np.float64)
         for _ in range(4):
             x, _info = spla.bicgstab(a, w, x0=x, rtol=1e-13, atol=0.0, maxiter=1000)
             bound = float(np.max(np.abs(w - a @ x), initial=0.0)) / (1.0 - gamma)
             if np.isfinite(bound) and bound <= target:
-                return x
+                return x, time.perf_counter() - t0, 0.0
+        t_iter = time.perf_counter() - t0
         logger.info("BiCGSTAB evaluation stalled (error bound %.3g); using sparse LU", bound)
-    return spla.splu(sp.csc_matrix(a)).solve(w)
+    t0 = time.perf_counter()
+    x = spla.splu(sp.csc_matrix(a)).solve(w)
+    return x, t_iter, time.perf_counter() - t0
+
+
+def _uniform_choices(mdp: MDP) -> int:
+    """The common number of choices of every state, or 0 when the counts differ."""
+    counts = np.diff(mdp.row_starts)
+    k = int(counts[0]) if len(counts) else 0
+    return k if k > 0 and bool(np.all(counts == k)) else 0
+
+
+def _state_max(mdp: MDP, q: np.ndarray, k: int | None = None) -> np.ndarray:
+    """``max`` of the choice scores *q* per state.
+
+    With the same number ``k`` of choices everywhere (gridworld products), as
+    ``k - 1`` elementwise maxima of strided views: 1.5 ms against 11 ms for
+    ``np.maximum.reduceat`` on the 936k choices of the 300x300 gridworld product.
+    """
+    if k is None:
+        k = _uniform_choices(mdp)
+    if 0 < k <= 8:
+        out = q[0::k].copy()
+        for j in range(1, k):
+            np.maximum(out, q[j::k], out=out)
+        return out
+    return np.maximum.reduceat(q, mdp.row_starts[:-1])
 
 
 def _greedy(mdp: MDP, q: np.ndarray, tol_abs: float, current: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
@@ -272,7 +324,7 @@ def _greedy(mdp: MDP, q: np.ndarray, tol_abs: float, current: np.ndarray | None)
     than *tol_abs*; otherwise take the lowest-index choice within *tol_abs* of the best.
     """
     starts = mdp.row_starts[:-1]
-    best = np.maximum.reduceat(q, starts)
+    best = _state_max(mdp, q)
     near = q >= best[mdp.choice_state] - tol_abs
     nc = mdp.n_choices
     first = np.minimum.reduceat(np.where(near, np.arange(nc, dtype=np.int64), nc), starts)
@@ -283,7 +335,7 @@ def _greedy(mdp: MDP, q: np.ndarray, tol_abs: float, current: np.ndarray | None)
 
 
 def _residual(mdp: MDP, w: np.ndarray, gamma: float, u: np.ndarray) -> float:
-    tu = w + gamma * np.maximum.reduceat(mdp.matrix @ u, mdp.row_starts[:-1])
+    tu = w + gamma * _state_max(mdp, mdp.matrix @ u)
     return float(np.max(np.abs(tu - u), initial=0.0))
 
 
@@ -331,29 +383,67 @@ def bellman_residual(mdp: MDP, rewards: np.ndarray, gamma: float, values: np.nda
 # --------------------------------------------------------------------------- solvers
 
 
+#: improvement sweeps of PI: a state switches to the greedy choice of ``T^m U_pi``
+PI_LOOKAHEAD_SWEEPS = 100
+
+
 def _policy_iteration(mdp: MDP, w: np.ndarray, gamma: float, tol_abs: float, max_iter: int,
                       policy: np.ndarray, evaluation: str = "auto",
                       ) -> tuple[np.ndarray, np.ndarray, int, str]:
+    """Policy iteration with exact evaluations and a look-ahead improvement step.
+
+    The stopping test is the classic one: no choice beats the current one by
+    more than *tol_abs* against the exact ``U_pi``. When some does, the next
+    policy is greedy for ``V = T^m U_pi`` (``m = PI_LOOKAHEAD_SWEEPS`` Bellman
+    sweeps, each one matrix-vector product) instead of ``U_pi``: since
+    ``T U_pi >= U_pi`` and ``T`` is monotone, ``T V >= V >= U_pi``, so that
+    policy's utility is at least ``V`` (Puterman 1994, Lemma 6.4.x for modified
+    policy iteration) and the improvement is never smaller than PI's own, while
+    a change travels ``m`` steps per evaluation instead of one (on the 200x200
+    gridworld product 184 evaluations became about 10). If the look-ahead policy
+    equals the current one, the plain greedy policy is taken.
+
+    The look-ahead choice is an exact argmax (ties keep the current choice only
+    when exactly equal): with a tolerance, ``T_pi' V`` may fall short of ``T V``
+    by it and the two steps can undo each other forever (seen on the 200x200
+    grid with 1e-11 x scale). Exactly greedy, ``U_pi' >= T U_pi``, which exceeds
+    ``U_pi`` by more than *tol_abs* at every state the stopping test flags, so
+    the iteration terminates as plain PI does.
+
+    With ``evaluation="auto"`` an iterative evaluation that falls back to the LU
+    switches PI to the LU for good when the LU was the faster of the two.
+    """
     p = mdp.matrix
+    k_uniform = _uniform_choices(mdp)
     mode = _choose_evaluation(mdp, policy, evaluation)
     u = None
     for k in range(1, max_iter + 1):
-        u = _evaluate(mdp, w, gamma, policy, mode, u)
+        u, t_iter, t_lu = _evaluate_timed(mdp, w, gamma, policy, mode, u)
+        if evaluation == "auto" and mode == "iterative" and 0.0 < t_lu < t_iter:
+            logger.debug("PI: the LU (%.3g s) beat the stalled BiCGSTAB (%.3g s); LU from now on",
+                         t_lu, t_iter)
+            mode = "direct"
         new, _ = _greedy(mdp, gamma * (p @ u), tol_abs, policy)
+        logger.debug("PI evaluation %d (%s, %.3g s + %.3g s): %d improvable states", k, mode,
+                     t_iter, t_lu, int(np.count_nonzero(new != policy)))
         if np.array_equal(new, policy):
             return u, policy, k, "optimal"
-        policy = new
+        v = u
+        for _ in range(PI_LOOKAHEAD_SWEEPS):
+            v = w + gamma * _state_max(mdp, p @ v, k_uniform)
+        ahead, _ = _greedy(mdp, gamma * (p @ v), 0.0, policy)  # exact argmax: see above
+        policy = ahead if not np.array_equal(ahead, policy) else new
     return u, policy, max_iter, "max_iterations"
 
 
 def _value_iteration(mdp: MDP, w: np.ndarray, gamma: float, eps: float, max_iter: int,
                      u0: np.ndarray | None) -> tuple[np.ndarray, int, str]:
     p = mdp.matrix
-    starts = mdp.row_starts[:-1]
+    k_uniform = _uniform_choices(mdp)
     u = np.zeros_like(w) if u0 is None else np.asarray(u0, dtype=np.float64).copy()
     threshold = eps * (1.0 - gamma) / (2.0 * gamma)
     for k in range(1, max_iter + 1):
-        nu = w + gamma * np.maximum.reduceat(p @ u, starts)
+        nu = w + gamma * _state_max(mdp, p @ u, k_uniform)
         diff = float(np.max(np.abs(nu - u), initial=0.0))
         u = nu
         if diff < threshold:
@@ -421,6 +511,9 @@ def solve_discounted(
         ``(I - gamma P_pi) U = W``; improvement vectorised over choice rows
         (``np.maximum.reduceat``), keeping the current choice unless another is
         better by more than ``tol * scale``, else the lowest-index near-best one.
+        When some state improves, the next policy is greedy for
+        ``T^m U_pi`` (``m = PI_LOOKAHEAD_SWEEPS`` Bellman sweeps; see
+        ``_policy_iteration``), which improves at least as much as PI's step.
         Stops when the policy does not change; values are exact for the policy,
         and since no choice improves on it by more than ``tau = tol * scale``,
         ``U_pi >= U* - tau / (1 - gamma)``.

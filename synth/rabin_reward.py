@@ -66,9 +66,12 @@ PROBABILITY_TOLERANCE = 1e-9
 #: the discount factors of the default search schedule
 DEFAULT_GAMMAS: tuple[float, ...] = (0.9, 0.99, 0.999, 0.9999)
 #: PI's first solve starts from the greedy policy of at most this many VI sweeps (see
-#: synth.discounted.WARM_START_REL); later steps of the
-#: search start from the pair's policy of the previous step (fewer evaluations, same optimum)
-WARM_START_SWEEPS = 20_000
+#: synth.discounted.WARM_START_REL). 0: PI's own look-ahead improvement
+#: (synth.discounted.PI_LOOKAHEAD_SWEEPS) makes a warm start redundant (300x300
+#: gridworld product: 17.5 s with a 492-sweep warm start, 12.5 s without). Later steps
+#: of the search start from the pair's policy of the previous step (fewer evaluations,
+#: same optimum)
+WARM_START_SWEEPS = 0
 #: the default schedule tries w_B = -w_G * 10^k for k in range(DEFAULT_W_BAD_STEPS)
 DEFAULT_W_BAD_STEPS = 4
 
