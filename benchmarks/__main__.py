@@ -28,7 +28,14 @@ from benchmarks.harness import Run, interleave, plot, run_process, write_csv, wr
 PY = sys.executable
 
 
-def _tools(instance: inst.Instance, quick: bool) -> list[tuple[str, list[str], float]]:
+#: product-size limits (MDP states x a small automaton) of the synthesis runs: the LP
+#: (Clarabel) needs minutes beyond about 50k product states, PI and VI handle the
+#: 300x300 grid (234k reachable product states) in about 20 s
+SYNTH_LIMITS = (("pi", 400_000), ("vi", 400_000), ("lp", 50_000))
+
+
+def _tools(instance: inst.Instance, quick: bool, exact_timeout: float = 120.0
+           ) -> list[tuple[str, list[str], float]]:
     """(name, command, timeout) of every tool that fits the instance."""
     f, ltl = str(instance.path), instance.ltl
     tools: list[tuple[str, list[str], float]] = [
@@ -38,9 +45,10 @@ def _tools(instance: inst.Instance, quick: bool) -> list[tuple[str, list[str], f
         tools.append(("storm", [PY, "-m", "benchmarks.storm_runner", f, instance.storm_property], 600))
         if instance.states <= (5_000 if quick else 30_000):
             tools.append(("storm exact",
-                          [PY, "-m", "benchmarks.storm_runner", f, instance.storm_property, "--exact"], 600))
+                          [PY, "-m", "benchmarks.storm_runner", f, instance.storm_property, "--exact"],
+                          exact_timeout))
     if instance.synth:
-        for method, limit in (("pi", 50_000), ("vi", 50_000), ("lp", 50_000)):
+        for method, limit in SYNTH_LIMITS:
             if quick and method == "vi":
                 continue
             if instance.product_hint <= limit:
@@ -89,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
     rows = []
     rounds = args.rounds or (1 if args.quick else 2)
     for k, instance in enumerate(instances):
-        tools = _tools(instance, args.quick)
+        tools = _tools(instance, args.quick, args.exact_timeout)
         if args.tools:
             wanted = {t.strip() for t in args.tools.split(",")}
             tools = [t for t in tools if t[0] in wanted]
@@ -102,6 +110,11 @@ def run(args: argparse.Namespace) -> int:
             r = runs["storm exact"][0]
             if r.returncode == 0:
                 ref_exact = r.json().get("value")
+        size = instance.product_hint  # the real product size, when ltlmdp check reports it
+        for r in runs.get("ltlmdp check", []):
+            if r.returncode == 0:
+                size = r.json().get("product", {}).get("states", size)
+        timeouts = {name: to for name, _, to in tools}
         for name, _, _ in tools:
             rs = runs[name]
             answer, phases = _answer(name, rs[-1])
@@ -111,10 +124,10 @@ def run(args: argparse.Namespace) -> int:
                 "kind": instance.kind,
                 "tool": name,
                 "mdp_states": instance.states,
-                "product_states": instance.product_hint,
+                "product_states": size,
                 "wall_median": statistics.median(r.wall for r in ok) if ok else math.nan,
                 "cpu_median": statistics.median(r.user + r.sys for r in ok) if ok else math.nan,
-                "max_rss_mb": max((r.max_rss_mb for r in rs), default=math.nan),
+                "max_rss_mb": max((r.max_rss_mb for r in ok), default=math.nan),
                 "runs": len(rs),
                 "failed": len(rs) - len(ok),
                 "answer": answer,
@@ -131,7 +144,9 @@ def run(args: argparse.Namespace) -> int:
             for ph, v in phases.items():
                 if isinstance(v, (int, float)):
                     row[f"t_{ph}"] = v
-            if not ok:
+            if not ok and rs[-1].returncode == -9:
+                row["error"] = f"killed after the {timeouts[name]:g} s time limit"
+            elif not ok:
                 row["error"] = (rs[-1].stderr.strip().splitlines() or ["?"])[-1][:200]
             rows.append(row)
         _write_outputs(rows, out_dir)  # after every instance, so that a cut-short run keeps its rows
@@ -175,6 +190,8 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--out", default="bench-out", help="output folder (default: bench-out)")
     r.add_argument("--rounds", type=int, default=0, help="interleaved rounds per instance (default 2; 1 with --quick)")
     r.add_argument("--only", default=None, help="run only instances whose name contains this text")
+    r.add_argument("--exact-timeout", type=float, default=120.0,
+                   help="time limit in seconds of each Storm exact run (default 120)")
     r.add_argument("--tools", default=None,
                    help="comma-separated tool names to run (e.g. 'ltlmdp check,storm')")
     r.set_defaults(func=run)

@@ -12,8 +12,10 @@ from __future__ import annotations
 import csv
 import json
 import os
+import signal
 import statistics
 import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -46,26 +48,63 @@ class Run:
             return json.loads(lines[-1]) if lines else {}
 
 
+#: runs as ``python -S -c _LAUNCHER REPORT CMD...``: starts CMD, waits for it and writes
+#: its wall time and rusage to REPORT. A child's peak-memory count starts from the
+#: memory of the process it was forked from (Linux carries the pre-exec high-water
+#: mark over), so forking the tools from this small process instead of the harness,
+#: which may hold big instances, keeps ``max_rss_mb`` the tool's own.
+_LAUNCHER = """
+import json, os, sys, time
+report, cmd = sys.argv[1], sys.argv[2:]
+t0 = time.perf_counter()
+pid = os.posix_spawnp(cmd[0], cmd, os.environ)
+_, status, ru = os.wait4(pid, 0)
+wall = time.perf_counter() - t0
+with open(report, "w") as fh:
+    json.dump({"wall": wall, "user": ru.ru_utime, "sys": ru.ru_stime, "maxrss_kb": ru.ru_maxrss,
+               "returncode": os.waitstatus_to_exitcode(status)}, fh)
+"""
+
+
 def run_process(cmd: Sequence[str], *, timeout: float | None = None, env: dict | None = None) -> Run:
-    """Run *cmd* to completion and account for its time and memory (``os.wait4``)."""
-    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+    """Run *cmd* to completion and account for its time and memory (``os.wait4``).
+
+    The command is started by a small launcher process (see ``_LAUNCHER``) so
+    that its peak resident memory is its own; on *timeout* the whole process
+    group is killed and the run gets return code -9.
+    """
+    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err, \
+            tempfile.TemporaryDirectory() as tmp:
+        report = Path(tmp) / "rusage.json"
         t0 = time.perf_counter()
-        proc = subprocess.Popen(list(cmd), stdout=out, stderr=err, env=env)
-        timer = threading.Timer(timeout, proc.kill) if timeout else None
+        proc = subprocess.Popen([sys.executable, "-S", "-c", _LAUNCHER, str(report), *cmd],
+                                stdout=out, stderr=err, env=env, start_new_session=True)
+
+        def kill() -> None:
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+        timer = threading.Timer(timeout, kill) if timeout else None
         if timer:
             timer.start()
         try:
-            _, status, ru = os.wait4(proc.pid, 0)
+            proc.wait()
         finally:
             if timer:
                 timer.cancel()
         wall = time.perf_counter() - t0
-        proc.returncode = os.waitstatus_to_exitcode(status)
         out.seek(0)
         err.seek(0)
         stdout = out.read().decode(errors="replace")
         stderr = err.read().decode(errors="replace")
-    return Run(wall, ru.ru_utime, ru.ru_stime, ru.ru_maxrss / 1024.0, proc.returncode, stdout, stderr)
+        try:
+            r = json.loads(report.read_text())
+        except (OSError, json.JSONDecodeError):  # killed, or the command could not start
+            return Run(wall, float("nan"), float("nan"), float("nan"),
+                       proc.returncode if proc.returncode else -9, stdout, stderr)
+    return Run(r["wall"], r["user"], r["sys"], r["maxrss_kb"] / 1024.0, r["returncode"], stdout, stderr)
 
 
 @dataclass

@@ -44,3 +44,27 @@ def test_random_instances_have_fractional_pmax():
     res = checker.max_probability(build_product(m, translate("GF a & G !b", degeneralize=True)))
     assert not res.probability_one and not res.probability_zero
     assert 0.0 < res.pmax < 1.0
+
+
+def test_peak_memory_is_the_commands_own_not_the_harness():
+    """A child forked from a big process used to inherit its memory high-water mark."""
+    import numpy as np
+
+    from benchmarks.harness import run_process
+
+    ballast = np.ones(300 * 2**20 // 8)  # 300 MB in the measuring process
+    small = run_process([sys.executable, "-c", "pass"])
+    big = run_process([sys.executable, "-c", "import numpy; a = numpy.ones(200 * 2**20 // 8); a.sum()"])
+    assert ballast[-1] == 1.0
+    assert small.returncode == 0 and big.returncode == 0
+    assert small.max_rss_mb < 100
+    assert 200 < big.max_rss_mb < 300
+    assert small.wall > 0 and small.user >= 0
+
+
+def test_a_command_over_its_time_limit_is_killed_with_its_children():
+    from benchmarks.harness import run_process
+
+    r = run_process([sys.executable, "-c", "import time; time.sleep(30)"], timeout=0.5)
+    assert r.returncode == -9
+    assert r.wall < 10
