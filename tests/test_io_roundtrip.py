@@ -84,3 +84,18 @@ def test_failed_write_leaves_no_file(tmp_path):
     with pytest.raises(Exception, match="action name"):
         save_model(m, tmp_path / "m.drn")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_written_files_get_the_usual_permissions_not_the_temporary_files(tmp_path):
+    import os
+    import stat
+
+    from ltlmdp.util import atomic_output
+
+    old = os.umask(0o022)
+    try:
+        with atomic_output(tmp_path / "out.txt") as fh:
+            fh.write("x")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "out.txt").stat().st_mode) == 0o644

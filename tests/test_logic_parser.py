@@ -99,3 +99,48 @@ def test_evaluator_known_values():
     assert not evaluate_lasso(parse("b M a"), [], [{"a"}])
     assert evaluate_lasso(parse("X X a"), [set(), set()], [{"a"}])
     assert evaluate_lasso(parse("G F a & F G !b"), [{"b"}], [{"a"}, set()])
+
+
+def test_the_shipped_parser_tables_match_the_grammar():
+    """``ltl.lark.bin`` must be rewritten whenever ``ltl.lark`` changes (see PARSER_TABLES)."""
+    from importlib import resources
+
+    from ltlmdp.logic import parser as p
+
+    data = resources.files("ltlmdp.logic").joinpath(p.PARSER_TABLES).read_bytes()
+    header = data.split(b"\n", 1)[0].decode()
+    digest = p._tables_header(p._grammar()).decode().split()[1]
+    assert header.split()[1] == digest, (
+        "ltl.lark changed: regenerate ltlmdp/logic/ltl.lark.bin with "
+        "p.write_parser_tables('ltlmdp/logic/ltl.lark.bin')")
+
+
+def test_the_loaded_tables_parse_like_a_parser_built_from_the_grammar():
+    from ltlmdp.logic import parser as p
+
+    built = p._build(p._grammar())
+    loaded = p._parser()
+    for seed in range(200):
+        text = str(random_formula(4, ["a", "b", "GFc"], rng=seed))
+        assert loaded.parse(text) == built.parse(text), text
+    for bad in ["a &", "G", "(a | b", "a U U b"]:
+        with pytest.raises(Exception) as e1:
+            built.parse(bad)
+        with pytest.raises(Exception) as e2:
+            loaded.parse(bad)
+        assert type(e1.value) is type(e2.value)
+
+
+def test_a_stale_table_file_falls_back_to_building_the_parser(tmp_path, monkeypatch):
+    from ltlmdp.logic import parser as p
+
+    built = []
+    real_build = p._build
+    monkeypatch.setattr(p, "_tables_header", lambda grammar: b"ltlmdp-lark-tables grammar=other\n")
+    monkeypatch.setattr(p, "_build", lambda grammar: built.append(1) or real_build(grammar))
+    p._parser.cache_clear()
+    try:
+        assert p.parse("G (a -> F b)") == G(Implies(a, F(b)))
+        assert built == [1]
+    finally:
+        p._parser.cache_clear()
