@@ -1,4 +1,5 @@
-"""The benchmark harness: ``python -m benchmarks run [--quick] [--json] [--out DIR]``.
+"""The benchmark harness: ``python -m benchmarks run [--quick] [--json] [--out DIR]``,
+and ``python -m benchmarks summary DIR`` for one row per instance of a finished run.
 
 Every tool is measured as a whole process on the same input file, tools are
 interleaved round by round, and ratios are taken per round (see
@@ -23,6 +24,7 @@ import time
 from pathlib import Path
 
 from benchmarks import instances as inst
+from benchmarks import summary
 from benchmarks.harness import Run, interleave, plot, run_process, write_csv, write_markdown
 
 PY = sys.executable
@@ -195,6 +197,9 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--tools", default=None,
                    help="comma-separated tool names to run (e.g. 'ltlmdp check,storm')")
     r.set_defaults(func=run)
+    s = sub.add_parser("summary", help="one row per instance from a run's results.json")
+    s.add_argument("dir", help="the --out folder of a run")
+    s.set_defaults(func=lambda a: summary.main([a.dir]))
     args = ap.parse_args(argv)
     return args.func(args)
 

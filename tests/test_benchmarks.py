@@ -31,6 +31,16 @@ def test_harness_on_the_paper_gridworld(tmp_path):
     with open(out / "results.csv") as fh:
         assert len(list(csv.DictReader(fh))) == len(rows)
     assert (out / "results.md").read_text().startswith("| instance | tool |")
+    summary = subprocess.run([sys.executable, "-m", "benchmarks", "summary", str(out)],
+                             cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert summary.returncode == 0, summary.stderr
+    row = [ln for ln in summary.stdout.splitlines() if ln.startswith("| gridworld-5 |")]
+    assert len(row) == 1
+    cells = [c.strip() for c in row[0].strip("|").split("|")]
+    assert cells[1] == "25" and cells[12] == "1"
+    assert float(cells[3]) == pytest.approx(check["wall_median"], abs=0.01)
+    if "storm" in by_tool:
+        assert cells[13] == "yes"
 
 
 def test_random_instances_have_fractional_pmax():
