@@ -144,3 +144,36 @@ def test_translated_formulas_agree_with_storm_many(tmp_path, k):
         pytest.skip(f"Storm 2.0 cannot check {storm} on this model")
     r = max_probability(build_product(m, translate(spot)))
     assert abs(r.pmax - float(exact)) <= 1e-9, (spot, r.pmax, exact)
+
+
+def _random_formula_case(tmp_path, k: int) -> None:
+    from ltlmdp.logic import parse
+    from ltlmdp.logic.generate import random_formula
+    from ltlmdp.logic.storm import to_storm
+
+    translate = _translate()
+    rng = np.random.default_rng(50_000 + k)
+    m, choices, labels = random_model(rng, n=int(rng.integers(4, 12)))
+    phi = random_formula(int(rng.integers(1, 4)), sorted(labels), rng=rng)
+    assert parse(str(phi)) == phi
+    try:
+        exact = storm_pmax(tmp_path, choices, labels, to_storm(phi))
+    except RuntimeError as exc:  # Storm 2.0 rejects some acceptance conditions it builds
+        pytest.skip(f"Storm 2.0 fails on {phi}: {str(exc).splitlines()[0][:80]}")
+    if exact is None:
+        pytest.skip(f"Storm 2.0 cannot check {phi}")
+    r = max_probability(build_product(m, translate(phi)))
+    assert abs(r.pmax - float(exact)) <= 1e-9, (str(phi), to_storm(phi), r.pmax, exact)
+    assert r.probability_one == (exact == 1) and r.probability_zero == (exact == 0)
+
+
+@pytest.mark.parametrize("k", range(24))
+def test_random_formulas_written_in_storm_syntax_agree(tmp_path, k):
+    """Every operator (incl. ->, <->, xor, W, R, M) through ltlmdp.logic.storm.to_storm."""
+    _random_formula_case(tmp_path, k)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("k", range(24, 324))
+def test_random_formulas_written_in_storm_syntax_agree_many(tmp_path, k):
+    _random_formula_case(tmp_path, k)
