@@ -150,7 +150,10 @@ def build_instances(folder: Path, *, quick: bool, only: str | None = None,
         m = traffic.abstract_mdp(traffic.TRUE_PARAMS)
         p = folder / "traffic.drn"
         _write(m, p)
-        # Storm's property parser rejects label names such as "x1<=30": no Storm run here
+        # no Storm run: its property parser rejects labels such as "x1<=30", and with them
+        # renamed to identifiers Storm 2.0 still fails on this spec ("The acceptance given
+        # by the Acceptance and by the acc-name headers do not match syntactically" for
+        # Spot's Fin(0) & Inf(1) & Inf(2))
         out.append(Instance("traffic", "case", p, traffic.SPEC, None, m.n_states, 17 * m.n_states))
     manifest = SHARED / "manifest.json"
     if manifest.exists():
