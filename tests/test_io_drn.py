@@ -215,3 +215,24 @@ def test_million_transition_grid_matches_storm(tmp_path):
     sm = stormpy.build_model_from_drn(str(tmp_path / "grid.drn"))
     assert (sm.nr_states, sm.nr_choices, sm.nr_transitions) == (
         m.n_states, m.n_choices, m.n_transitions)
+
+
+def test_transitions_read_in_blocks_give_the_same_model_and_error_lines(monkeypatch, shared_benchmarks):
+    import ltlmdp.io.drn as drn
+
+    entry = next(e for e in json.loads((shared_benchmarks / "manifest.json").read_text())
+                 if 200 <= e["states"] <= 5000)
+    path = shared_benchmarks / entry["drn"]
+    whole = read_drn(path)
+    monkeypatch.setattr(drn, "TRANSITION_BLOCK", 7)
+    blocks = read_drn(path)
+    assert blocks.same_as(whole)
+    assert np.array_equal(blocks.prob, whole.prob) and np.array_equal(blocks.succ, whole.succ)
+    # a bad probability far into the file is still reported on its own line
+    text = (path.read_bytes() if entry["drn"].endswith(".drn") else gzip.decompress(path.read_bytes())
+            ).decode().splitlines()
+    k = max(i for i, t in enumerate(text) if " : " in t)
+    text[k] = text[k].split(":")[0] + ": 0.x"
+    with pytest.raises(FormatError) as err:
+        read_drn("\n".join(text) + "\n", name="m.drn")
+    assert f"m.drn:{k + 1}:" in str(err.value) and "0.x" in str(err.value)

@@ -143,12 +143,13 @@ class _Lines:
     lead: np.ndarray
 
     @classmethod
-    def of(cls, data: bytes) -> "_Lines":
-        if not data.endswith(b"\n"):
-            data = data + b"\n"
-        # 8 bytes of padding so that fixed look-aheads never run off the end
-        buf = np.frombuffer(data + b"\n" * 8, dtype=np.uint8)
-        end = np.flatnonzero(buf[: len(data)] == _NL)
+    def of(cls, data: bytes | memoryview) -> "_Lines":
+        raw = np.frombuffer(data, dtype=np.uint8)
+        size = len(raw) + (0 if len(raw) and raw[-1] == _NL else 1)
+        # one copy, with 8 bytes of padding so that fixed look-aheads never run off the end
+        buf = np.full(size + 8, _NL, dtype=np.uint8)
+        buf[: len(raw)] = raw
+        end = np.flatnonzero(buf[:size] == _NL)
         start = np.empty_like(end)
         start[0] = 0
         start[1:] = end[:-1] + 1
@@ -459,11 +460,11 @@ def read_drn(source: str | os.PathLike[str] | bytes, *, deadlocks: Deadlocks = "
     """
     data, src = _read_source(source, name, "Storm DRN")
     header = _parse_header(data, src)
-    body = data[header.body_offset:]
+    body = memoryview(data)[header.body_offset:]  # no copy of a file that may be large
     return _parse_body(body, header, src, deadlocks)
 
 
-def _parse_body(body: bytes, h: _Header, src: str, deadlocks: Deadlocks) -> MDP:
+def _parse_body(body: bytes | memoryview, h: _Header, src: str, deadlocks: Deadlocks) -> MDP:
     L = _Lines.of(body)
     base = h.body_line  # file line of body line 0
     n_lines = len(L)
@@ -540,7 +541,7 @@ def _parse_body(body: bytes, h: _Header, src: str, deadlocks: Deadlocks) -> MDP:
     if len(T) == 0:
         raise FormatError("no transitions (expected lines 'SUCC : PROB')", source=src,
                           line=base + n_lines - 1)
-    succ, prob = _parse_transitions(L, T, src, base)
+    succ, prob = _parse_transitions_chunked(L, T, src, base)
 
     # ------------------------------------------------------ choice structure
     # the state/action line each line follows (a running maximum, not a search)
@@ -601,6 +602,9 @@ def _parse_body(body: bytes, h: _Header, src: str, deadlocks: Deadlocks) -> MDP:
     choice_line = base + openers
     state_line = base + S
     _check_transitions(succ, prob, n, T, base, src)
+    # the line tables are no longer needed: free them before the model's own arrays
+    del L, buf, lead_ch, blank, kind, is_comment, is_state, is_action, is_trans, other
+    del line_no, last_struct, prev, T
     try:
         return MDP.from_arrays(
             row_starts, indptr, succ, prob, actions=action_idx, action_names=action_names,
@@ -739,6 +743,24 @@ def _fallback_numbers(buf: np.ndarray, ts: np.ndarray, te: np.ndarray) -> np.nda
         return np.array(toks).astype(np.float64)
     except ValueError:
         return None
+
+
+#: transition lines parsed per block: the vectorised parser needs about 40 bytes of
+#: temporaries per byte of input, so blocks keep its peak independent of the file size
+TRANSITION_BLOCK = 131_072
+
+
+def _parse_transitions_chunked(L: _Lines, T: np.ndarray, src: str, base: int
+                               ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_parse_transitions` block by block (same result, bounded memory)."""
+    if len(T) <= TRANSITION_BLOCK:
+        return _parse_transitions(L, T, src, base)
+    succ = np.empty(len(T), dtype=np.int64)
+    prob = np.empty(len(T), dtype=np.float64)
+    for a in range(0, len(T), TRANSITION_BLOCK):
+        b = min(a + TRANSITION_BLOCK, len(T))
+        succ[a:b], prob[a:b] = _parse_transitions(L, T[a:b], src, base)
+    return succ, prob
 
 
 def _parse_transitions(L: _Lines, T: np.ndarray, src: str, base: int
