@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -320,6 +320,7 @@ def synthesize(
     w_bad: float = -500.0,
     search: bool = True,
     schedule: Iterable[tuple[float, float]] | None = None,
+    progress: Callable[[int, int, float, float], None] | None = None,
     **solve_options: Any,
 ) -> SynthesisResult:
     """The paper's synthesis with certification and the Theorem 1 search.
@@ -338,11 +339,13 @@ def synthesize(
     schedule : iterable of (gamma, w_bad), optional
         Default :func:`default_schedule` of *w_good* (16 steps); a step equal to
         the first one is not repeated.
+    progress : callable, optional
+        ``progress(k, total, gamma, w_bad)`` before step ``k`` (from 1) of at most
+        *total* (the search stops at the first step that attains Pmax).
     **solve_options :
         Passed to :func:`solve_discounted` (``solver``, ``tol``, ``evaluation``, ...).
-        With ``method="pi"`` the first solve of each pair is warm-started by
-        :data:`WARM_START_SWEEPS` VI sweeps and later steps start from the pair's
-        previous policy. Value iteration needs about ``20 / (1 - gamma)`` sweeps
+        With ``method="pi"`` later steps start from the pair's previous policy
+        (and the first solve from :data:`WARM_START_SWEEPS` VI sweeps, if set). Value iteration needs about ``20 / (1 - gamma)`` sweeps
         per solve, i.e. ~200k at gamma = 0.9999: prefer ``"pi"`` for the search.
 
     Returns
@@ -390,7 +393,9 @@ def synthesize(
     if warm:
         solve_options.setdefault("warm_start_sweeps", WARM_START_SWEEPS)
     previous: dict[int, np.ndarray] = {}
-    for g, wb in steps_in:
+    for k, (g, wb) in enumerate(steps_in, start=1):
+        if progress is not None:
+            progress(k, len(steps_in), g, wb)
         results = []
         failures = []
         for i in range(len(product.pairs)):

@@ -90,3 +90,36 @@ def test_bad_input_exits_2(counterexample_file, capsys):
         main(["synth", str(counterexample_file)])
     assert exc.value.code == 2
 
+
+
+def test_stages_time_phases_and_draw_a_status_line_only_on_a_terminal(capsys):
+    from ltlmdp.cli._common import Stages
+
+    timings: dict[str, float] = {}
+    quiet = Stages("check", timings, show=False)
+    with quiet("read"):
+        pass
+    quiet.done()
+    assert capsys.readouterr().err == ""
+    shown = Stages("check", timings, show=True)
+    with shown("product", " (10 states)"):
+        pass
+    shown.status("solve ...")
+    shown.done()
+    err = capsys.readouterr().err
+    assert "ltlmdp check: product (10 states) ..." in err and "ltlmdp check: solve ..." in err
+    assert err.endswith("\r")  # the line is cleared, the terminal is left as it was
+    assert set(timings) == {"read", "product"} and all(v >= 0 for v in timings.values())
+
+
+def test_synthesize_reports_each_search_step_to_progress():
+    from ltlmdp.product import build_product
+    from synth.rabin_reward import synthesize
+
+    m = frequency_model()
+    calls = []
+    r = synthesize(build_product(m, gf("g")),
+                   schedule=[(0.9, -500.0), (0.99, -5000.0)],
+                   progress=lambda k, total, g, wb: calls.append((k, total, g, wb)))
+    assert calls[0] == (1, 3, 0.98, -500.0)
+    assert [c[0] for c in calls] == list(range(1, len(r.search) + 1))

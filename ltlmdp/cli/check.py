@@ -11,9 +11,8 @@ from __future__ import annotations
 
 import argparse
 import math
-import time
 
-from ltlmdp.cli._common import print_json
+from ltlmdp.cli._common import Stages, print_json
 from ltlmdp.errors import AutomatonError
 
 __all__ = ["register", "run"]
@@ -36,8 +35,7 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _automaton(args, timings: dict):
-    t0 = time.perf_counter()
+def _automaton(args):
     if args.ltl is not None:
         from ltlmdp.automata.translate import translate
         from ltlmdp.logic import parse
@@ -46,16 +44,14 @@ def _automaton(args, timings: dict):
         f = parse(args.ltl)
         if args.pmin:
             f = Not(f)
-        aut = translate(f, degeneralize=True)
-    else:
-        from ltlmdp.automata.hoa import read_hoa_file
+        return translate(f, degeneralize=True)
+    from ltlmdp.automata.hoa import read_hoa_file
 
-        if args.pmin:
-            raise AutomatonError("--pmin needs --ltl (a HOA automaton cannot be negated here)")
-        aut = read_hoa_file(args.hoa)
-        if any(len(p.inf) > 1 for p in aut.pairs):
-            aut = aut.degeneralize()
-    timings["translate"] = time.perf_counter() - t0
+    if args.pmin:
+        raise AutomatonError("--pmin needs --ltl (a HOA automaton cannot be negated here)")
+    aut = read_hoa_file(args.hoa)
+    if any(len(p.inf) > 1 for p in aut.pairs):
+        aut = aut.degeneralize()
     return aut
 
 
@@ -66,19 +62,20 @@ def run(args: argparse.Namespace) -> int:
     from ltlmdp.product import build_product
 
     timings: dict[str, float] = {}
-    t0 = time.perf_counter()
-    model = load_model(args.model)
-    timings["read"] = time.perf_counter() - t0
-    aut = _automaton(args, timings)
-    t0 = time.perf_counter()
-    prod = build_product(model, aut)
-    timings["product"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    acc = accepting_ecs(prod)
-    timings["mec"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    r = max_probability(prod, accepting=acc)
-    timings["solve"] = time.perf_counter() - t0
+    stage = Stages("check", timings)
+    try:
+        with stage("read", f" {args.model}"):
+            model = load_model(args.model)
+        with stage("translate"):
+            aut = _automaton(args)
+        with stage("product", f" ({model.n_states:,} states x {aut.n_states} automaton states)"):
+            prod = build_product(model, aut)
+        with stage("mec", f" ({prod.mdp.n_states:,} product states)"):
+            acc = accepting_ecs(prod)
+        with stage("solve"):
+            r = max_probability(prod, accepting=acc)
+    finally:
+        stage.done()
 
     if args.pmin:
         value, lo, hi = 1.0 - r.pmax, 1.0 - r.upper, 1.0 - r.lower
@@ -101,14 +98,15 @@ def run(args: argparse.Namespace) -> int:
     if args.pmin:
         out["pmax_negation"] = r.pmax
     if args.policy_out:
-        t0 = time.perf_counter()
-        write_policy(args.policy_out, r.policy, product=prod)
-        timings["write_policy"] = time.perf_counter() - t0
+        with stage("write_policy"):
+            write_policy(args.policy_out, r.policy, product=prod)
     if args.policy:
-        t0 = time.perf_counter()
-        pol = read_policy(args.policy, model=model, product=prod)
-        ver = verify_policy(prod, pol)
-        timings["verify"] = time.perf_counter() - t0
+        try:
+            with stage("verify"):
+                pol = read_policy(args.policy, model=model, product=prod)
+                ver = verify_policy(prod, pol)
+        finally:
+            stage.done()
         p = ver.probability
         cert = ver.certificate.to_json()
         if args.pmin:  # the policy's probability of φ, from that of ¬φ

@@ -26,9 +26,8 @@ checker's certificate of the scheme's policy), ``timings``.
 from __future__ import annotations
 
 import argparse
-import time
 
-from ltlmdp.cli._common import print_json
+from ltlmdp.cli._common import Stages, print_json
 
 __all__ = ["register", "run"]
 
@@ -73,20 +72,25 @@ def run(args: argparse.Namespace) -> int:
     from synth.rabin_reward import synthesize
 
     timings: dict[str, float] = {}
-    t0 = time.perf_counter()
-    model = load_model(args.model)
-    timings["read"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    aut = _automaton(args)
-    timings["translate"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    prod = build_product(model, aut)
-    timings["product"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    opts = {"solver": args.solver} if args.method == "lp" else {}
-    r = synthesize(prod, method=args.method, gamma=args.gamma, w_good=args.w_good,
-                   w_bad=args.w_bad, search=not args.no_search, **opts)
-    timings["synthesize"] = time.perf_counter() - t0
+    stage = Stages("synth", timings)
+    try:
+        with stage("read", f" {args.model}"):
+            model = load_model(args.model)
+        with stage("translate"):
+            aut = _automaton(args)
+        with stage("product", f" ({model.n_states:,} states x {aut.n_states} automaton states)"):
+            prod = build_product(model, aut)
+        opts = {"solver": args.solver} if args.method == "lp" else {}
+
+        def progress(k: int, total: int, gamma: float, w_bad: float) -> None:
+            stage.status(f"synthesize ({prod.mdp.n_states:,} product states, {args.method}): "
+                         f"step {k} of at most {total}, gamma={gamma:g}, w_B={w_bad:g} ...")
+
+        with stage("synthesize"):
+            r = synthesize(prod, method=args.method, gamma=args.gamma, w_good=args.w_good,
+                           w_bad=args.w_bad, search=not args.no_search, progress=progress, **opts)
+    finally:
+        stage.done()
     if args.policy_out:
         from checker import write_policy
 
