@@ -119,7 +119,7 @@ def build_instances(folder: Path, *, quick: bool, only: str | None = None,
     from ltlmdp.models.gridworld import gridworld
 
     out: list[Instance] = []
-    sizes = (10, 30) if quick else (10, 30, 100, 200, 300, 500)
+    sizes = (10, 30) if quick else (10, 30, 100, 200, 300, 500, 650)
     for n in sizes:
         name = f"grid-{n}"
         if only and only not in name:

@@ -31,6 +31,12 @@ log = logging.getLogger(__name__)
 DIRECT_MIN_STATES = 5000
 #: "auto" uses the LU while unknowns x bandwidth (a bound on its fill) stays below this
 DIRECT_FILL_BUDGET = 20_000_000
+#: ... and whenever the bandwidth is at most this x sqrt(unknowns): grid-like (planar)
+#: structure, where the LU's fill stays near-linear (the 300x300 gridworld product:
+#: 234k unknowns, 4.2M factor entries, 1 s), while BiCGSTAB may need thousands of
+#: iterations or diverge (the 500x500 grid's induced chain: 229k transient states,
+#: residual 7.6e28 after 650 s before this rule)
+PLANAR_BANDWIDTH_FACTOR = 8.0
 #: relative residual an iterative answer must reach before it is accepted (double
 #: precision floors BiCGSTAB's residual near 1e-13 on 10^4 unknowns)
 RESIDUAL_TOL = 1e-11
@@ -61,7 +67,8 @@ def choose_method(a: sp.sparray | sp.spmatrix, method: str = "auto") -> str:
     if n <= DIRECT_MIN_STATES:
         return "direct"
     bw = rcm_bandwidth(a)
-    chosen = "direct" if n * bw <= DIRECT_FILL_BUDGET else "iterative"
+    planar = bw <= PLANAR_BANDWIDTH_FACTOR * np.sqrt(n)
+    chosen = "direct" if n * bw <= DIRECT_FILL_BUDGET or planar else "iterative"
     log.debug("%d unknowns, bandwidth %d after RCM: %s solve", n, bw, chosen)
     return chosen
 
@@ -78,8 +85,9 @@ def solve(a: sp.sparray | sp.spmatrix, b: np.ndarray, *, method: str = "auto",
 
     ``"iterative"`` runs BiCGSTAB, then GMRES (warm-started from *x0*), and
     accepts an answer when ``||b - a x||_inf <= rtol * max(1, ||b||_inf) *
-    max(1, sqrt(n) / 100)``; otherwise, and
-    for ``"direct"``, a sparse LU with one refinement step is used.
+    max(1, sqrt(n) / 100)``; otherwise (at once when an attempt ends with a
+    larger residual than it started from), and for ``"direct"``, a sparse LU
+    with one refinement step is used.
 
     Raises
     ------
@@ -94,6 +102,8 @@ def solve(a: sp.sparray | sp.spmatrix, b: np.ndarray, *, method: str = "auto",
         # rounding in the residual itself grows about like sqrt(n)
         target = rtol * max(1.0, float(np.max(np.abs(b)))) * max(1.0, np.sqrt(len(b)) / 100.0)
         x = x0
+        start = float(np.max(np.abs(b - a @ x0), initial=0.0)) if x0 is not None else float(
+            np.max(np.abs(b), initial=0.0))
         for attempt in range(4):  # BiCGSTAB, then GMRES restarts from its iterate
             if attempt < 2:
                 x, _info = spla.bicgstab(a, b, x0=x, rtol=0.1 * rtol, atol=0.0, maxiter=2000)
@@ -102,6 +112,8 @@ def solve(a: sp.sparray | sp.spmatrix, b: np.ndarray, *, method: str = "auto",
             res = float(np.max(np.abs(b - a @ x), initial=0.0))
             if np.isfinite(res) and res <= target:
                 return x, "iterative"
+            if not np.isfinite(res) or res > start:  # diverging: restarts will not help
+                break
         log.info("BiCGSTAB stalled (residual %.3g); falling back to the sparse LU", res)
     return _direct(a, b), "direct"
 

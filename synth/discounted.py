@@ -236,26 +236,12 @@ def _check_evaluation(evaluation: str) -> None:
                           f" (expected one of {', '.join(EVALUATIONS)})")
 
 
-#: "auto" evaluation also takes the LU when the RCM bandwidth is at most this x sqrt(n):
-#: grid-like (planar) models, where the LU's fill stays near-linear (the 300x300
-#: gridworld product: 234k unknowns, 4.2M factor entries, 1.0 s) while BiCGSTAB
-#: needs many seconds to reach the certified accuracy
-PLANAR_BANDWIDTH_FACTOR = 8.0
-
-
 def _choose_evaluation(mdp: MDP, policy: np.ndarray, evaluation: str) -> str:
     """"auto": the sparse LU for small, narrow-band or grid-like systems, else BiCGSTAB
     (:func:`ltlmdp.linalg.choose_method`)."""
     if evaluation != "auto":
         return evaluation
-    a = _policy_matrix(mdp, policy)
-    n = a.shape[0]
-    if n <= linalg.DIRECT_MIN_STATES:
-        return "direct"
-    bw = linalg.rcm_bandwidth(a)
-    if n * bw <= linalg.DIRECT_FILL_BUDGET or bw <= PLANAR_BANDWIDTH_FACTOR * np.sqrt(n):
-        return "direct"
-    return "iterative"
+    return linalg.choose_method(_policy_matrix(mdp, policy), evaluation)
 
 
 def _evaluate(mdp: MDP, w: np.ndarray, gamma: float, policy: np.ndarray,
