@@ -251,29 +251,39 @@ def _evaluate(mdp: MDP, w: np.ndarray, gamma: float, policy: np.ndarray,
 
 
 def _evaluate_timed(mdp: MDP, w: np.ndarray, gamma: float, policy: np.ndarray,
-                    mode: str = "direct", u0: np.ndarray | None = None
-                    ) -> tuple[np.ndarray, float, float]:
+                    mode: str = "direct", u0: np.ndarray | None = None,
+                    target: float | None = None) -> tuple[np.ndarray, float, float]:
     """:func:`_evaluate`, also returning (seconds in BiCGSTAB, seconds in the LU; 0 if unused).
 
     Because ``||(I - gamma P_pi)^{-1}||_inf <= 1 / (1 - gamma)``, an iterate with
     residual ``r`` is within ``||r||_inf / (1 - gamma)`` of the exact solution;
-    the iterative path restarts until that bound is at most
-    ``EVAL_REL_TOL * scale`` and falls back to the LU otherwise.
+    the iterative path (BiCGSTAB twice, then GMRES restarts, each from the last
+    iterate) stops once that bound is at most *target* (default
+    ``EVAL_REL_TOL * scale``) and falls back to the LU otherwise, at once when
+    an attempt ends further from the solution than it started.
     """
     n = mdp.n_states
     a = sp.identity(n, format="csr", dtype=np.float64) - gamma * _policy_matrix(mdp, policy)
     t_iter = 0.0
     if mode == "iterative":
         t0 = time.perf_counter()
-        target = EVAL_REL_TOL * _scale(w, gamma)
+        if target is None:
+            target = EVAL_REL_TOL * _scale(w, gamma)
         x = None if u0 is None else np.asarray(u0, dtype=np.float64)
-        for _ in range(4):
-            x, _info = spla.bicgstab(a, w, x0=x, rtol=1e-13, atol=0.0, maxiter=1000)
+        start = float(np.max(np.abs(w if x is None else w - a @ x), initial=0.0)) / (1.0 - gamma)
+        for attempt in range(4):
+            if attempt < 2:
+                x, _info = spla.bicgstab(a, w, x0=x, rtol=1e-13, atol=0.0, maxiter=1000)
+            else:
+                x, _info = spla.gmres(a, w, x0=x, rtol=1e-13, atol=0.0, restart=50, maxiter=20)
             bound = float(np.max(np.abs(w - a @ x), initial=0.0)) / (1.0 - gamma)
             if np.isfinite(bound) and bound <= target:
                 return x, time.perf_counter() - t0, 0.0
+            if not np.isfinite(bound) or bound > start:
+                break
         t_iter = time.perf_counter() - t0
-        logger.info("BiCGSTAB evaluation stalled (error bound %.3g); using sparse LU", bound)
+        logger.info("iterative evaluation stalled (error bound %.3g > %.3g); using sparse LU",
+                    bound, target)
     t0 = time.perf_counter()
     x = spla.splu(sp.csc_matrix(a)).solve(w)
     return x, t_iter, time.perf_counter() - t0
@@ -396,6 +406,9 @@ def _policy_iteration(mdp: MDP, w: np.ndarray, gamma: float, tol_abs: float, max
     ``U_pi`` by more than *tol_abs* at every state the stopping test flags, so
     the iteration terminates as plain PI does.
 
+    Iterative evaluations are accepted within ``tol_abs / 4`` of the exact
+    ``U_pi`` (so comparisons of choices err by at most ``tol_abs / 2``; the
+    classic bound ``U_pi >= U* - tau / (1 - gamma)`` then holds with ``1.5 tau``).
     With ``evaluation="auto"`` an iterative evaluation that falls back to the LU
     switches PI to the LU for good when the LU was the faster of the two.
     """
@@ -404,7 +417,7 @@ def _policy_iteration(mdp: MDP, w: np.ndarray, gamma: float, tol_abs: float, max
     mode = _choose_evaluation(mdp, policy, evaluation)
     u = None
     for k in range(1, max_iter + 1):
-        u, t_iter, t_lu = _evaluate_timed(mdp, w, gamma, policy, mode, u)
+        u, t_iter, t_lu = _evaluate_timed(mdp, w, gamma, policy, mode, u, target=tol_abs / 4.0)
         if evaluation == "auto" and mode == "iterative" and 0.0 < t_lu < t_iter:
             logger.debug("PI: the LU (%.3g s) beat the stalled BiCGSTAB (%.3g s); LU from now on",
                          t_lu, t_iter)
