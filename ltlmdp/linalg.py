@@ -85,8 +85,8 @@ def solve(a: sp.sparray | sp.spmatrix, b: np.ndarray, *, method: str = "auto",
 
     ``"iterative"`` runs BiCGSTAB, then GMRES (warm-started from *x0*), and
     accepts an answer when ``||b - a x||_inf <= rtol * max(1, ||b||_inf) *
-    max(1, sqrt(n) / 100)``; otherwise (at once when an attempt ends with a
-    larger residual than it started from), and for ``"direct"``, a sparse LU
+    max(1, sqrt(n) / 100)``; otherwise (at once when the residual grows 1000-fold,
+    or a restart ends above the starting residual), and for ``"direct"``, a sparse LU
     with one refinement step is used.
 
     Raises
@@ -112,7 +112,8 @@ def solve(a: sp.sparray | sp.spmatrix, b: np.ndarray, *, method: str = "auto",
             res = float(np.max(np.abs(b - a @ x), initial=0.0))
             if np.isfinite(res) and res <= target:
                 return x, "iterative"
-            if not np.isfinite(res) or res > start:  # diverging: restarts will not help
+            # clearly diverging, or a restart that did not help: give up on iterating
+            if not np.isfinite(res) or res > 1e3 * start or (attempt and res > start):
                 break
         log.info("BiCGSTAB stalled (residual %.3g); falling back to the sparse LU", res)
     return _direct(a, b), "direct"

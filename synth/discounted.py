@@ -260,7 +260,7 @@ def _evaluate_timed(mdp: MDP, w: np.ndarray, gamma: float, policy: np.ndarray,
     the iterative path (BiCGSTAB twice, then GMRES restarts, each from the last
     iterate) stops once that bound is at most *target* (default
     ``EVAL_REL_TOL * scale``) and falls back to the LU otherwise, at once when
-    an attempt ends further from the solution than it started.
+    the bound grows 1000-fold or a restart ends above the starting bound.
     """
     n = mdp.n_states
     a = sp.identity(n, format="csr", dtype=np.float64) - gamma * _policy_matrix(mdp, policy)
@@ -279,7 +279,8 @@ def _evaluate_timed(mdp: MDP, w: np.ndarray, gamma: float, policy: np.ndarray,
             bound = float(np.max(np.abs(w - a @ x), initial=0.0)) / (1.0 - gamma)
             if np.isfinite(bound) and bound <= target:
                 return x, time.perf_counter() - t0, 0.0
-            if not np.isfinite(bound) or bound > start:
+            # clearly diverging, or a restart that did not help: give up on iterating
+            if not np.isfinite(bound) or bound > 1e3 * start or (attempt and bound > start):
                 break
         t_iter = time.perf_counter() - t0
         logger.info("iterative evaluation stalled (error bound %.3g > %.3g); using sparse LU",
