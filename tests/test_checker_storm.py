@@ -146,7 +146,9 @@ def test_translated_formulas_agree_with_storm_many(tmp_path, k):
     assert abs(r.pmax - float(exact)) <= 1e-9, (spot, r.pmax, exact)
 
 
-def _random_formula_case(tmp_path, k: int) -> None:
+def _random_formula_case(tmp_path, k: int):
+    """(formula, our max_probability result, Storm's exact Pmax) for case *k*; skips
+    when Storm 2.0 cannot check the formula."""
     from ltlmdp.logic import parse
     from ltlmdp.logic.generate import random_formula
     from ltlmdp.logic.storm import to_storm
@@ -162,18 +164,20 @@ def _random_formula_case(tmp_path, k: int) -> None:
         pytest.skip(f"Storm 2.0 fails on {phi}: {str(exc).splitlines()[0][:80]}")
     if exact is None:
         pytest.skip(f"Storm 2.0 cannot check {phi}")
-    r = max_probability(build_product(m, translate(phi)))
-    assert abs(r.pmax - float(exact)) <= 1e-9, (str(phi), to_storm(phi), r.pmax, exact)
-    assert r.probability_one == (exact == 1) and r.probability_zero == (exact == 0)
+    return phi, max_probability(build_product(m, translate(phi))), exact
 
 
 @pytest.mark.parametrize("k", range(24))
 def test_random_formulas_written_in_storm_syntax_agree(tmp_path, k):
     """Every operator (incl. ->, <->, xor, W, R, M) through ltlmdp.logic.storm.to_storm."""
-    _random_formula_case(tmp_path, k)
+    phi, r, exact = _random_formula_case(tmp_path, k)
+    assert abs(r.pmax - float(exact)) <= 1e-9, (str(phi), r.pmax, exact)
+    assert r.probability_one == (exact == 1) and r.probability_zero == (exact == 0)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("k", range(24, 324))
 def test_random_formulas_written_in_storm_syntax_agree_many(tmp_path, k):
-    _random_formula_case(tmp_path, k)
+    phi, r, exact = _random_formula_case(tmp_path, k)
+    assert abs(r.pmax - float(exact)) <= 1e-9, (str(phi), r.pmax, exact)
+    assert r.probability_one == (exact == 1) and r.probability_zero == (exact == 0)
