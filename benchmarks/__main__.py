@@ -32,7 +32,7 @@ PY = sys.executable
 
 #: product-size limits (MDP states x a small automaton) of the synthesis runs: the LP
 #: (Clarabel) needs minutes beyond about 50k product states, PI and VI handle the
-#: 300x300 grid (234k reachable product states) in about 20 s
+#: 300x300 grid (234k reachable product states) in about 10 s
 SYNTH_LIMITS = (("pi", 400_000), ("vi", 400_000), ("lp", 50_000))
 
 

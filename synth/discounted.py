@@ -394,8 +394,8 @@ def _policy_iteration(mdp: MDP, w: np.ndarray, gamma: float, tol_abs: float, max
     policy is greedy for ``V = T^m U_pi`` (``m = PI_LOOKAHEAD_SWEEPS`` Bellman
     sweeps, each one matrix-vector product) instead of ``U_pi``: since
     ``T U_pi >= U_pi`` and ``T`` is monotone, ``T V >= V >= U_pi``, so that
-    policy's utility is at least ``V`` (Puterman 1994, Lemma 6.4.x for modified
-    policy iteration) and the improvement is never smaller than PI's own, while
+    policy's utility is at least ``V`` (the argument of modified policy
+    iteration, Puterman 1994, Section 6.5) and the improvement is never smaller than PI's own, while
     a change travels ``m`` steps per evaluation instead of one (on the 200x200
     gridworld product 184 evaluations became about 10). If the look-ahead policy
     equals the current one, the plain greedy policy is taken.
@@ -423,13 +423,14 @@ def _policy_iteration(mdp: MDP, w: np.ndarray, gamma: float, tol_abs: float, max
             logger.debug("PI: the LU (%.3g s) beat the stalled BiCGSTAB (%.3g s); LU from now on",
                          t_lu, t_iter)
             mode = "direct"
-        new, _ = _greedy(mdp, gamma * (p @ u), tol_abs, policy)
+        q = p @ u
+        new, _ = _greedy(mdp, gamma * q, tol_abs, policy)
         logger.debug("PI evaluation %d (%s, %.3g s + %.3g s): %d improvable states", k, mode,
                      t_iter, t_lu, int(np.count_nonzero(new != policy)))
         if np.array_equal(new, policy):
             return u, policy, k, "optimal"
-        v = u
-        for _ in range(PI_LOOKAHEAD_SWEEPS):
+        v = w + gamma * _state_max(mdp, q, k_uniform)  # the first sweep reuses P U_pi
+        for _ in range(PI_LOOKAHEAD_SWEEPS - 1):
             v = w + gamma * _state_max(mdp, p @ v, k_uniform)
         ahead, _ = _greedy(mdp, gamma * (p @ v), 0.0, policy)  # exact argmax: see above
         policy = ahead if not np.array_equal(ahead, policy) else new

@@ -345,8 +345,9 @@ def synthesize(
     **solve_options :
         Passed to :func:`solve_discounted` (``solver``, ``tol``, ``evaluation``, ...).
         With ``method="pi"`` later steps start from the pair's previous policy
-        (and the first solve from :data:`WARM_START_SWEEPS` VI sweeps, if set). Value iteration needs about ``20 / (1 - gamma)`` sweeps
-        per solve, i.e. ~200k at gamma = 0.9999: prefer ``"pi"`` for the search.
+        (and the first solve from :data:`WARM_START_SWEEPS` VI sweeps, if set).
+        Value iteration needs about ``20 / (1 - gamma)`` sweeps per solve, i.e.
+        ~200k at gamma = 0.9999: prefer ``"pi"`` for the search.
 
     Returns
     -------

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from ltlmdp.cli._common import Stages, print_json
+from ltlmdp.cli._common import Stages, print_json, read_and_build
 from ltlmdp.errors import AutomatonError
 
 __all__ = ["register", "run"]
@@ -58,24 +58,14 @@ def _automaton(args):
 def run(args: argparse.Namespace) -> int:
     from checker import max_probability, read_policy, verify_policy, write_policy
     from checker.maxprob import accepting_ecs
-    from ltlmdp.io import load_model
-    from ltlmdp.product import build_product
 
     timings: dict[str, float] = {}
     stage = Stages("check", timings)
-    try:
-        with stage("read", f" {args.model}"):
-            model = load_model(args.model)
-        with stage("translate"):
-            aut = _automaton(args)
-        with stage("product", f" ({model.n_states:,} states x {aut.n_states} automaton states)"):
-            prod = build_product(model, aut)
-        with stage("mec", f" ({prod.mdp.n_states:,} product states)"):
-            acc = accepting_ecs(prod)
-        with stage("solve"):
-            r = max_probability(prod, accepting=acc)
-    finally:
-        stage.done()
+    model, aut, prod = read_and_build(stage, args, _automaton)
+    with stage("mec", f" ({prod.mdp.n_states:,} product states)"):
+        acc = accepting_ecs(prod)
+    with stage("solve"):
+        r = max_probability(prod, accepting=acc)
 
     if args.pmin:
         value, lo, hi = 1.0 - r.pmax, 1.0 - r.upper, 1.0 - r.lower
@@ -101,12 +91,9 @@ def run(args: argparse.Namespace) -> int:
         with stage("write_policy"):
             write_policy(args.policy_out, r.policy, product=prod)
     if args.policy:
-        try:
-            with stage("verify"):
-                pol = read_policy(args.policy, model=model, product=prod)
-                ver = verify_policy(prod, pol)
-        finally:
-            stage.done()
+        with stage("verify"):
+            pol = read_policy(args.policy, model=model, product=prod)
+            ver = verify_policy(prod, pol)
         p = ver.probability
         cert = ver.certificate.to_json()
         if args.pmin:  # the policy's probability of φ, from that of ¬φ

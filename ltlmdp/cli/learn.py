@@ -26,7 +26,6 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-
 from ltlmdp.automata.rabin import RabinAutomaton
 from ltlmdp.cli._common import is_terminal, print_json
 from ltlmdp.errors import InputFileNotFound, LtlmdpError

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import argparse
 
-from ltlmdp.cli._common import Stages, print_json
+from ltlmdp.cli._common import Stages, print_json, read_and_build
 
 __all__ = ["register", "run"]
 
@@ -67,30 +67,20 @@ def _automaton(args):
 
 
 def run(args: argparse.Namespace) -> int:
-    from ltlmdp.io import load_model
-    from ltlmdp.product import build_product
     from synth.rabin_reward import synthesize
 
     timings: dict[str, float] = {}
     stage = Stages("synth", timings)
-    try:
-        with stage("read", f" {args.model}"):
-            model = load_model(args.model)
-        with stage("translate"):
-            aut = _automaton(args)
-        with stage("product", f" ({model.n_states:,} states x {aut.n_states} automaton states)"):
-            prod = build_product(model, aut)
-        opts = {"solver": args.solver} if args.method == "lp" else {}
+    _model, _aut, prod = read_and_build(stage, args, _automaton)
+    opts = {"solver": args.solver} if args.method == "lp" else {}
 
-        def progress(k: int, total: int, gamma: float, w_bad: float) -> None:
-            stage.status(f"synthesize ({prod.mdp.n_states:,} product states, {args.method}): "
-                         f"step {k} of at most {total}, gamma={gamma:g}, w_B={w_bad:g} ...")
+    def progress(k: int, total: int, gamma: float, w_bad: float) -> None:
+        stage.status(f"synthesize ({prod.mdp.n_states:,} product states, {args.method}): "
+                     f"step {k} of at most {total}, gamma={gamma:g}, w_B={w_bad:g} ...")
 
-        with stage("synthesize"):
-            r = synthesize(prod, method=args.method, gamma=args.gamma, w_good=args.w_good,
-                           w_bad=args.w_bad, search=not args.no_search, progress=progress, **opts)
-    finally:
-        stage.done()
+    with stage("synthesize"):
+        r = synthesize(prod, method=args.method, gamma=args.gamma, w_good=args.w_good,
+                       w_bad=args.w_bad, search=not args.no_search, progress=progress, **opts)
     if args.policy_out:
         from checker import write_policy
 

@@ -225,4 +225,3 @@ def parse(text: str, *, source: str = "<formula>") -> ast.Formula:
             line = len(lines)
             raise _error(text, source, "unexpected end of formula", line, len(lines[-1]) + 1) from None
         raise _error(text, source, f"unexpected {str(tok)!r}", tok.line, tok.column) from None
-
