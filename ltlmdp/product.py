@@ -20,7 +20,10 @@ find it, chosen by size (``method="auto"``):
   (a 300x300 grid has hundreds of layers).
 
 Product states are numbered in breadth-first discovery order, so the initial
-state is 0 (the order within a layer differs between the two methods). A model
+state is 0 (the order within a layer differs between the two methods), except
+when the product is isomorphic to the model (each model state in exactly one
+reachable pair, the initial states first): it then keeps the model's numbering
+and shares the model's arrays (:func:`_same_shape`). A model
 with several initial states gives a product with several (its first ``k``
 states, in the model's order); the search starts from all of them.
 """
@@ -168,10 +171,12 @@ def _reachable_full(model: MDP, delta: np.ndarray, letters: np.ndarray, s0: np.n
     indptr = np.append(indptr, nq * n_t)
     idx_type = np.int32 if nq * max(n, n_t) < 2 ** 31 else np.int64
     indices = np.empty(nq * n_t, dtype=idx_type)
-    letter_of_succ = letters[succ]
+    # (in the index type: no int64 temporary per transition)
+    letter_of_succ = letters.astype(np.int32 if len(delta[0]) < 2 ** 31 else np.int64)[succ]
     for q in range(nq):
         col = indices[q * n_t:(q + 1) * n_t]
-        np.multiply(delta[q][letter_of_succ], n, out=col, casting="unsafe")
+        np.take(delta[q].astype(idx_type), letter_of_succ, out=col)
+        col *= n
         col += succ.astype(idx_type, copy=False)
     sources = q0 * n + s0
     if len(sources) == 1:
@@ -249,6 +254,9 @@ def build_product(model: MDP, automaton: RabinAutomaton, *, limit: int = DEFAULT
         keys, g_indices, node_ids = _reachable_full(model, delta, letters, s0, q0)
         if len(keys) > limit:
             raise _limit_error(limit, model, nq)
+        same = _same_shape(model, automaton, keys)
+        if same is not None:
+            return same
         return _assemble(model, automaton, letters, keys, None, None, None,
                          pair_graph=(g_indices, node_ids), n_initial=len(s0))
     keys_order = [s0 * nq + q0]
@@ -280,6 +288,9 @@ def build_product(model: MDP, automaton: RabinAutomaton, *, limit: int = DEFAULT
         keys_order.append(new)
         frontier = new
     keys = np.concatenate(keys_order)
+    same = _same_shape(model, automaton, keys)
+    if same is not None:
+        return same
     order = sorted_keys = None
     if not dense:
         order = np.argsort(keys)
@@ -322,6 +333,40 @@ def _dense_product(model: MDP, automaton: RabinAutomaton, letters: np.ndarray) -
     pairs = tuple(p.lifted(p_q) for p in automaton.pairs)
     return Product(mdp, model, automaton, p_s, p_q, choice, pairs)
 
+
+
+def _same_shape(model: MDP, automaton: RabinAutomaton, keys: np.ndarray) -> Product | None:
+    """The product on the model's own arrays when it is isomorphic to the model, else None.
+
+    That is the case when every model state occurs in exactly one reachable pair (the
+    automaton state is a function of the model state, e.g. ``F goal`` on a model whose
+    goal states are absorbing) and the model's initial states are its first states (so
+    the product's initial states can be the first ones, as always). Product state ``s``
+    is then ``(s, q(s))``, every product choice and transition is the model's own, and
+    the product MDP shares the model's (read-only) arrays instead of copying them: on a
+    model of 10^6 states that is several hundred megabytes and a second less. Its state
+    numbering is the model's instead of breadth-first order (everything downstream
+    reads the product through ``state_mdp``/``state_aut``).
+    """
+    n = model.n_states
+    nq = automaton.n_states
+    k = len(model.initial_states)
+    if len(keys) != n or not np.array_equal(model.initial_states, np.arange(k)):
+        return None
+    p_s = keys // nq
+    if n and int(np.bincount(p_s, minlength=n).max()) != 1:
+        return None
+    p_q = np.empty(n, dtype=np.int64)
+    p_q[p_s] = keys % nq
+    del p_s
+    state_mdp = np.arange(n, dtype=np.int64)
+    choice = np.arange(model.n_choices, dtype=np.int64)
+    prod_mdp = _unchecked_mdp(model, model.row_starts, model.indptr, model.succ, model.prob,
+                              model.choice_action, dict(model.labels), k)
+    for a in (state_mdp, p_q, choice):
+        a.setflags(write=False)
+    pairs = tuple(p.lifted(p_q) for p in automaton.pairs)
+    return Product(prod_mdp, model, automaton, state_mdp, p_q, choice, pairs)
 
 
 def _assemble(model: MDP, automaton: RabinAutomaton, letters: np.ndarray, keys: np.ndarray,
@@ -411,7 +456,7 @@ def _unchecked_mdp(model, row_starts, indptr, succ, prob, choice_action, labels,
         v.setflags(write=False)
     return MDP(
         row_starts=row_starts, indptr=indptr, succ=succ, prob=prob,
-        choice_action=choice_action.astype(np.int32), action_names=model.action_names,
+        choice_action=choice_action.astype(np.int32, copy=False), action_names=model.action_names,
         labels=MappingProxyType(labels), initial=0, kind=model.kind,
         initial_states=initial_states,
     )

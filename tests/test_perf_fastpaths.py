@@ -89,6 +89,9 @@ def test_product_methods_match_explicit_construction(seed, method):
     assert np.array_equal(prod.index(prod.state_mdp, prod.state_aut), np.arange(prod.n_states))
     for i, pr in enumerate(prod.pairs):
         assert np.array_equal(pr.fin, aut.pairs[i].fin[prod.state_aut])
+    if prod.mdp.succ is m.succ:  # isomorphic to the model: its numbering and its arrays
+        assert np.array_equal(prod.state_mdp, np.arange(m.n_states))
+        return
     # breadth-first numbering: graph distances from the initial state never decrease
     from scipy.sparse import csgraph
 

@@ -115,3 +115,61 @@ def test_concat_ranges():
     starts, lens = np.array([5, 0, 9]), np.array([2, 0, 3])
     assert concat_ranges(starts, lens).tolist() == [5, 6, 9, 10, 11]
     assert concat_ranges(np.array([1]), np.array([0])).tolist() == []
+
+
+def _chain_to_goal(initial: int = 0) -> MDP:
+    """0 -> {1, 2}, 1 -> goal 3 or back to 0, 2 -> 3; goal 3 absorbing (labelled 'a')."""
+    from ltlmdp.mdp import MDPBuilder
+
+    b = MDPBuilder()
+    b.add_states(4)
+    b.declare_label("a")
+    b.label(3, "a")
+    b.add_choice(0, "x", {1: 0.5, 2: 0.5})
+    b.add_choice(0, "y", {2: 1.0})
+    b.add_choice(1, "x", {3: 0.25, 0: 0.75})
+    b.add_choice(2, "x", {3: 1.0})
+    b.add_choice(3, "x", {3: 1.0})
+    b.set_initial(initial)
+    return b.build()
+
+
+@pytest.mark.parametrize("method", ["full", "bfs"])
+def test_product_isomorphic_to_the_model_shares_its_arrays(method):
+    from ltlmdp.automata.translate import translate
+
+    m = _chain_to_goal()
+    aut = translate("F a")
+    prod = build_product(m, aut, method=method)
+    # one pair per model state: the model's own numbering and arrays, nothing copied
+    assert prod.n_states == m.n_states and prod.initial == 0
+    assert prod.mdp.succ is m.succ and prod.mdp.prob is m.prob and prod.mdp.indptr is m.indptr
+    assert prod.state_mdp.tolist() == [0, 1, 2, 3]
+    assert prod.choice_origin.tolist() == list(range(m.n_choices))
+    # the same product as the explicit construction
+    order, edges = explicit_product(m, aut)
+    pair = list(zip(prod.state_mdp.tolist(), prod.state_aut.tolist()))
+    assert sorted(pair) == sorted(order) and pair[0] == order[0]
+    got = set()
+    for p in range(prod.n_states):
+        for c in prod.mdp.choices_of(p):
+            succ, pr = prod.mdp.successors(c)
+            got.add((pair[p], int(prod.choice_origin[c]),
+                     tuple((pair[t], x) for t, x in zip(succ.tolist(), pr.tolist()))))
+    assert got == {(sq, c, tuple(row)) for sq, crow in edges.items() for c, row in crow}
+    for i, pr in enumerate(prod.pairs):
+        assert np.array_equal(pr.fin, aut.pairs[i].fin[prod.state_aut])
+        assert all(np.array_equal(x, y[prod.state_aut]) for x, y in zip(pr.inf, aut.pairs[i].inf))
+    from checker.maxprob import max_probability
+
+    assert abs(max_probability(prod).pmax - 1.0) < 1e-12
+
+
+def test_product_not_shared_when_the_initial_state_is_not_first():
+    from ltlmdp.automata.translate import translate
+
+    m = _chain_to_goal(initial=1)
+    prod = build_product(m, translate("F a"))
+    assert prod.mdp.succ is not m.succ          # copied, breadth-first from state 1
+    assert prod.initial == 0 and prod.state_mdp[0] == 1
+    assert prod.n_states == m.n_states
