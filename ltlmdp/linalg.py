@@ -6,7 +6,9 @@ scaled by gamma). A sparse LU is exact up to floating point and fast when the
 matrix has a small bandwidth (grids, chains), but on graphs with random
 long-range edges its fill-in explodes (a 19k-state random chain: 28 s and
 10^7 factor entries, against 0.02 s for BiCGSTAB). :func:`choose_method`
-decides from the bandwidth after reverse Cuthill-McKee ordering, and
+decides from the strongly connected components (when all are small the LU goes
+block by block, :class:`BlockLU`) and else the bandwidth after reverse
+Cuthill-McKee ordering, and
 :func:`solve` falls back to the LU whenever the iterative answer does not meet
 its residual test. Callers that need soundness certify the answer themselves
 (e.g. :func:`absorbing_bounds`).
@@ -66,6 +68,10 @@ def choose_method(a: sp.sparray | sp.spmatrix, method: str = "auto") -> str:
     n = a.shape[0]
     if n <= DIRECT_MIN_STATES:
         return "direct"
+    if n >= BLOCK_MIN_STATES and _small_components(a):
+        log.debug("%d unknowns in strongly connected components of at most %d: block LU",
+                  n, DIRECT_MIN_STATES)
+        return "direct"
     bw = rcm_bandwidth(a)
     planar = bw <= PLANAR_BANDWIDTH_FACTOR * np.sqrt(n)
     chosen = "direct" if n * bw <= DIRECT_FILL_BUDGET or planar else "iterative"
@@ -78,12 +84,120 @@ def _direct(a, b: np.ndarray) -> np.ndarray:
 
 
 def _direct_lu(a, b: np.ndarray):
-    """Sparse LU solve with one step of iterative refinement; returns ``(x, lu)``."""
-    import scipy.sparse.linalg as spla  # loaded when first needed (start-up)
+    """Sparse LU solve with one step of iterative refinement; returns ``(x, lu)``.
 
-    lu = spla.splu(sp.csc_matrix(a))
+    The LU is block by block (:class:`BlockLU`) when the matrix falls apart into
+    strongly connected components that are small against it, else one SuperLU.
+    """
+    lu = _factor(a)
     x = lu.solve(b)
     return x + lu.solve(b - a @ x), lu
+
+
+#: :func:`_direct_lu` factors block by block from this many unknowns on ...
+BLOCK_MIN_STATES = 20_000
+#: ... when no strongly connected component holds more than this share of them
+BLOCK_MAX_SCC_SHARE = 0.5
+#: unknowns per block of a :class:`BlockLU` (whole components; a larger one is a block alone)
+BLOCK_SIZE = 50_000
+
+
+def _small_components(a) -> bool:
+    """Whether no strongly connected component of *a* has more than DIRECT_MIN_STATES unknowns.
+
+    The LU is then block by block (:class:`BlockLU`), its fill confined to components
+    no larger than those :func:`choose_method` always factors (a chain that moves
+    forward: consensus protocols, counters, deadlines), however scattered the matrix
+    is as a whole.
+    """
+    from scipy.sparse import csgraph
+
+    _n, lab = csgraph.connected_components(sp.csr_array(a), directed=True, connection="strong")
+    return bool(np.bincount(lab).max() <= DIRECT_MIN_STATES)
+
+
+def _factor(a):
+    """A :class:`BlockLU` of *a* when its components are small, else SuperLU's LU."""
+    import scipy.sparse.linalg as spla  # loaded when first needed (start-up)
+
+    n = a.shape[0]
+    if n >= BLOCK_MIN_STATES:
+        blocks = _block_order(a)
+        if blocks is not None:
+            return BlockLU(a, *blocks)
+    return spla.splu(sp.csc_matrix(a))
+
+
+def _block_order(a) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(order, cuts)`` for :class:`BlockLU`, or None when *a* is (nearly) one component.
+
+    ``order`` lists the unknowns so that every entry ``a[i, j]`` of two different
+    strongly connected components has ``j`` after ``i`` (a block upper-triangular
+    permutation); ``cuts`` splits it into blocks of whole components of about
+    :data:`BLOCK_SIZE` unknowns.
+    """
+    from scipy.sparse import csgraph
+
+    n = a.shape[0]
+    pattern = sp.csr_array(a)
+    n_comp, lab = csgraph.connected_components(pattern, directed=True, connection="strong")
+    if n_comp < 2 or np.bincount(lab).max() > BLOCK_MAX_SCC_SHARE * n:
+        return None
+    # scipy numbers the components so that an edge i -> j between two of them has
+    # lab[i] > lab[j] (sinks first); that is checked, not assumed
+    rows = np.repeat(np.arange(n, dtype=lab.dtype), np.diff(pattern.indptr))
+    li, lj = lab[rows], lab[pattern.indices]
+    if np.any(li < lj):
+        return None
+    del rows, li, lj
+    order = np.argsort(-lab, kind="stable")
+    sizes = np.bincount(lab)[::-1]          # component sizes along *order*
+    starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+    # a block starts at the first component that reaches the next multiple of BLOCK_SIZE
+    first = np.concatenate(([True], starts[1:] // BLOCK_SIZE > starts[:-1] // BLOCK_SIZE))
+    cuts = np.append(starts[first], n)
+    return order, cuts
+
+
+class BlockLU:
+    """LU factors of a block upper-triangular permutation of a square matrix.
+
+    With the unknowns in *order* (strongly connected components in topological order)
+    the matrix is block upper triangular, so ``a x = b`` is solved one block of
+    :data:`BLOCK_SIZE` unknowns at a time, last block first, each with SuperLU's LU of
+    its diagonal block and the right-hand side less what the later blocks contribute.
+    No fill crosses a block, and SuperLU's workspace (a few hundred bytes per unknown
+    of the matrix it factors) is that of one block, not of the whole matrix.
+    ``solve(b)`` is all the callers use of SuperLU's factor object.
+    """
+
+    def __init__(self, a, order: np.ndarray, cuts: np.ndarray) -> None:
+        import scipy.sparse.linalg as spla
+
+        self.shape = a.shape
+        self.order = order
+        self.cuts = cuts
+        ap = sp.csr_array(a)[order][:, order]
+        self._rows = []
+        self._lus = []
+        for lo, hi in zip(cuts[:-1].tolist(), cuts[1:].tolist()):
+            rows = ap[lo:hi]
+            self._rows.append(rows)
+            self._lus.append(spla.splu(sp.csc_matrix(rows[:, lo:hi])))
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """``a^{-1} b``."""
+        b = np.asarray(b, dtype=np.float64)
+        bp = b[self.order]
+        x = np.zeros(len(bp))
+        cuts = self.cuts
+        for i in range(len(self._lus) - 1, -1, -1):
+            lo, hi = int(cuts[i]), int(cuts[i + 1])
+            # x is 0 on this block and the earlier ones: rows @ x is the later blocks' part
+            x[lo:hi] = self._lus[i].solve(bp[lo:hi] - self._rows[i] @ x)
+        out = np.empty_like(x)
+        out[self.order] = x
+        return out
 
 
 def _iterate(a, b: np.ndarray, x0: np.ndarray | None, target: float, inner_rtol: float
@@ -232,9 +346,7 @@ def solve_with_error(a: sp.sparray | sp.spmatrix, b: np.ndarray, *, method: str 
     if lu is None:
         if row_min > 0:
             return x, np.full(len(b), float(np.max(rho)) / row_min), used
-        import scipy.sparse.linalg as spla
-
-        lu = spla.splu(sp.csc_matrix(a))
+        lu = _factor(a)
     z = lu.solve(rho)
     bound = 2.0 * np.maximum(z, 0.0)
     # The LU solve is accurate relative to the largest entry of a^{-1} rho, not to each

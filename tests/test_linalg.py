@@ -154,3 +154,66 @@ def test_error_bound_holds_where_the_lu_is_not_accurate_entry_by_entry():
                                             factors=None)
         # the reference's own error is far below the bound checked here
         assert np.all(np.abs(x - ref) <= err), trial
+
+
+def _forward_chain(n, rng, cycle=5):
+    """A substochastic chain that moves forward: small cycles (``cycle`` states each, in
+    shuffled positions) plus jumps to later components, so it has about n / cycle
+    strongly connected components."""
+    perm = rng.permutation(n)             # component c holds perm[c*cycle:(c+1)*cycle]
+    comp = np.arange(n) // cycle
+    rows, cols, w = [], [], []
+    # around the cycle of each component
+    nxt = np.where((np.arange(n) + 1) % cycle == 0, np.arange(n) + 1 - cycle, np.arange(n) + 1)
+    nxt = np.minimum(nxt, n - 1)
+    rows.append(perm), cols.append(perm[nxt]), w.append(rng.random(n) + 0.1)
+    # a jump to a random state of a later component
+    later = np.minimum((comp + 1 + rng.integers(0, 20, n)) * cycle + rng.integers(0, cycle, n), n - 1)
+    rows.append(perm), cols.append(perm[later]), w.append(rng.random(n) + 0.1)
+    p = sp.csr_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(n, n))
+    p = sp.diags(0.9 / np.asarray(p.sum(axis=1)).ravel()) @ p
+    return sp.csr_matrix(p), 0.1 * rng.random(n)
+
+
+def test_block_lu_matches_one_lu_and_keeps_the_error_bound(monkeypatch):
+    import scipy.sparse.linalg as spla
+
+    monkeypatch.setattr(linalg, "BLOCK_MIN_STATES", 100)
+    monkeypatch.setattr(linalg, "BLOCK_SIZE", 300)
+    rng = np.random.default_rng(3)
+    p, b = _forward_chain(2000, rng)
+    a = sp.identity(2000, format="csc") - p
+    lu = linalg._factor(a)
+    assert isinstance(lu, linalg.BlockLU) and len(lu.cuts) > 3   # several blocks
+    x_ref = spla.splu(sp.csc_matrix(a)).solve(b)
+    np.testing.assert_allclose(lu.solve(b), x_ref, rtol=0, atol=1e-13)
+    x, used = linalg.solve(a, b, method="direct")
+    assert used == "direct"
+    np.testing.assert_allclose(x, x_ref, rtol=0, atol=1e-13)
+    assert np.max(np.abs(b - a @ x)) <= 1e-15
+    x2, err, _ = linalg.solve_with_error(a, b, method="direct")
+    assert np.all(np.abs(x2 - x_ref) <= err + 1e-16) and np.max(err) < 1e-12
+    # one big component: one SuperLU as before
+    q, c = random_transient(2000, rng)
+    assert not isinstance(linalg._factor(sp.identity(2000, format="csc") - q), linalg.BlockLU)
+
+
+def test_block_order_is_topological(monkeypatch):
+    monkeypatch.setattr(linalg, "BLOCK_SIZE", 64)
+    rng = np.random.default_rng(4)
+    p, _ = _forward_chain(1000, rng, cycle=3)
+    order, cuts = linalg._block_order(sp.identity(1000, format="csr") - p)
+    assert sorted(order.tolist()) == list(range(1000))
+    pos = np.empty(1000, dtype=np.int64)
+    pos[order] = np.arange(1000)
+    c = p.tocoo()
+    from scipy.sparse import csgraph
+
+    _, lab = csgraph.connected_components(p, directed=True, connection="strong")
+    between = lab[c.row] != lab[c.col]
+    assert np.all(pos[c.row[between]] < pos[c.col[between]])   # later components after
+    # blocks hold whole components
+    block = np.searchsorted(cuts, pos, side="right") - 1
+    assert np.all(block[c.row[~between]] == block[c.col[~between]])
+    assert cuts[0] == 0 and cuts[-1] == 1000 and np.all(np.diff(cuts) > 0)
