@@ -560,8 +560,10 @@ def group_argmin(key: np.ndarray, group: np.ndarray, n_groups: int,
 
 def _contiguous(group: np.ndarray, n_groups: int) -> bool:
     """Whether *group* is non-decreasing and takes every value 0..n_groups-1 (choice rows by state)."""
-    return bool(group[0] == 0 and group[-1] == n_groups - 1
-                and np.all(np.diff(group) >= 0) and np.all(np.diff(group) <= 1))
+    if not (group[0] == 0 and group[-1] == n_groups - 1):
+        return False
+    step = np.diff(group)
+    return bool(np.all(step >= 0) and np.all(step <= 1))
 
 
 def _segment_argmin(key: np.ndarray, group: np.ndarray, n_groups: int,
@@ -569,10 +571,15 @@ def _segment_argmin(key: np.ndarray, group: np.ndarray, n_groups: int,
     """:func:`group_argmin` for contiguous non-empty groups, by segment reductions (no sort)."""
     starts = np.flatnonzero(np.diff(group, prepend=-1))
     ok = np.ones(len(key), dtype=bool) if allowed is None else np.asarray(allowed, dtype=bool)
-    ok = ok & ~np.isnan(key)
-    masked = np.where(ok, key, np.inf)
+    if key.dtype.kind == "f":
+        ok = ok & ~np.isnan(key)
+        masked = np.where(ok, key, np.inf)
+    else:  # an integer key stays in its own type (a float copy per choice costs 8 bytes each)
+        masked = np.where(ok, key, np.iinfo(key.dtype).max)  # (ties with it: only ok counts)
     mins = np.minimum.reduceat(masked, starts)
     cand = ok & (masked == mins[group])
+    del masked
     big = len(key)
-    first = np.minimum.reduceat(np.where(cand, np.arange(len(key)), big), starts)
+    pos = np.arange(big, dtype=np.int32 if big < 2 ** 31 - 1 else np.int64)
+    first = np.minimum.reduceat(np.where(cand, pos, big), starts)
     return np.where(first < big, first, -1).astype(np.int64)

@@ -68,6 +68,7 @@ __all__ = [
     "AcceptingECs",
     "accepting_ecs",
     "max_reachability",
+    "max_reachability_from",
     "max_probability",
     "min_probability",
     "expected_steps",
@@ -163,6 +164,20 @@ def _closer_choice(mdp: MDP, dist: np.ndarray, allowed: np.ndarray) -> np.ndarra
     return group_argmin(best, mdp.choice_state, mdp.n_states, allowed & (best < far))
 
 
+def _closer_choice_of(mdp: MDP, dist: np.ndarray, mch: np.ndarray, grp: np.ndarray, k: int
+                      ) -> np.ndarray:
+    """:func:`_closer_choice` among the choices *mch* only (``grp`` their owners' local ids,
+    contiguous, ``0..k-1``): per owner, the position in *mch* of its choice whose nearest
+    successor has the smallest distance (ties: the first), -1 if none has one. The
+    selection runs over *mch*, not over every choice of the model."""
+    far = np.iinfo(np.int32).max
+    d32 = np.where(dist >= 0, dist, far).astype(np.int32)
+    best = np.minimum.reduceat(d32[mdp.succ], mdp.indptr[:-1])[mch] if len(mdp.succ) else (
+        np.zeros(len(mch), dtype=np.int32))
+    del d32
+    return group_argmin(best, grp, k, best < far)
+
+
 def _maybe_system(mdp: MDP, maybe: np.ndarray, p1: np.ndarray, mch: np.ndarray,
                   m_idx: np.ndarray) -> tuple[np.ndarray, sp.csr_array]:
     """``(b, P)`` of the choices *mch* of the maybe states: ``b[c]`` the probability of
@@ -237,11 +252,20 @@ def max_reachability(mdp: MDP, target: np.ndarray, *, policy: bool = True) -> Re
         The policy is only meaningful outside *target* (target states get their
         first choice; callers choose the policy inside the target).
     """
-    n = mdp.n_states
     target = np.asarray(target, dtype=bool)
     reach = can_reach(mdp, target)
     p0 = ~reach                          # prob0a
     p1 = _prob1e_from(mdp, target, reach)  # prob1e, its first round being *reach*
+    del reach
+    return max_reachability_from(mdp, target, p0, p1, policy=policy)
+
+
+def max_reachability_from(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.ndarray, *,
+                          policy: bool = True) -> ReachResult:
+    """:func:`max_reachability` given its graph-decided sets: *p0* the states of Pmax = 0
+    (prob0a), *p1* those of Pmax = 1 (prob1e), both exact (the caller has them already)."""
+    n = mdp.n_states
+    target = np.asarray(target, dtype=bool)
     maybe = ~p0 & ~p1
     values = np.where(p1, 1.0, 0.0)
     want_policy = policy
@@ -259,8 +283,6 @@ def max_reachability(mdp: MDP, target: np.ndarray, *, policy: bool = True) -> Re
 
     iterations = 0
     delta = 0.0
-    lower = values.copy()
-    upper = values.copy()
     if maybe.any():
         m_idx = np.full(n, -1, dtype=np.int64)
         ms = np.flatnonzero(maybe)
@@ -271,11 +293,8 @@ def max_reachability(mdp: MDP, target: np.ndarray, *, policy: bool = True) -> Re
         grp = m_idx[cs[mch]]
         starts = np.searchsorted(grp, np.arange(k))  # choices of maybe states are contiguous per state
         # initial proper policy: move closer to prob1 in the graph
-        d = attractor_distance(mdp, p1)
-        local_allowed = np.zeros(mdp.n_choices, dtype=bool)
-        local_allowed[mch] = True
-        c0 = _closer_choice(mdp, d, local_allowed)
-        cur = np.searchsorted(mch, c0[ms])  # position in mch of each maybe state's choice
+        # (position in mch of each maybe state's choice; every maybe state reaches p1)
+        cur = _closer_choice_of(mdp, attractor_distance(mdp, p1), mch, grp, k)
         v = np.zeros(k)
         method = linalg.choose_method(p_all[cur][:, :])  # by the structure of the first policy
         # rows for the iteration's products (a CSR matvec gathers; a CSC one scatters), columns
@@ -327,6 +346,9 @@ def max_reachability(mdp: MDP, target: np.ndarray, *, policy: bool = True) -> Re
         if delta >= 1.0:
             log.warning("could not certify the reachability values; reporting the trivial "
                         "bounds [0, 1]")
+    lower = values.copy()   # (made here: two arrays per state less during the solve)
+    upper = values.copy()
+    if maybe.any():
         lower[ms] = lo
         upper[ms] = hi
     for a_ in (values, lower, upper, policy, p0, p1):

@@ -26,6 +26,12 @@ strongly connected components -- deadlines, counters, protocols that move forwar
    from the outside values: the values are 1-Lipschitz in them); for the minimum
    by policy iteration on the component itself (:func:`_policy_iteration_min`).
 
+For the maximum, when components of :data:`BIG_COMPONENT` states or more hold most of
+the maybe states (:func:`_few_large`; consensus.6: six components, the largest 152k
+states), the layers buy nothing and interval iteration rarely converges on them, so
+all maybe states go to :func:`~checker.maxprob.max_reachability_from` at once (on
+consensus.6 with K=2 the whole check took 15 s that way against 8 s).
+
 ``delta`` of the result is the largest distance from a value to its bounds.
 
 No Python loop runs over states: the loop is over layers of the component graph.
@@ -53,6 +59,9 @@ II_ITERATIONS = 1000
 #: components of at least this many states get five times the steps (their policy
 #: iteration is the costlier)
 BIG_COMPONENT = 10_000
+#: ... and when such components hold this share of the maybe states, the maximum is
+#: solved on all of them at once (:func:`_few_large`)
+WHOLE_SHARE = 0.5
 #: the lower iterate has stopped when no value moves by more than this in a step
 STALL = 1e-15
 #: the upper guess above a stopped lower iterate: relative, and 1e-4 of it absolute
@@ -144,6 +153,9 @@ def _solve_maybe(mdp: MDP, maybe: np.ndarray, X: np.ndarray, policy: np.ndarray,
     g = sp.csr_array((np.ones(len(src), dtype=np.int8), (src, dst)), shape=(k, k))
     n_scc, comp = csgraph.connected_components(g, directed=True, connection="strong")
     size = np.bincount(comp, minlength=n_scc)
+    if not minimize and _few_large(size, k):
+        del t_state, inner, src, dst, g, comp
+        return _whole(mdp, maybe, X, policy)
     # edges between components (with multiplicity), grouped by the state entered
     cross = comp[src] != comp[dst]
     e_src, e_dst = comp[src[cross]], dst[cross]
@@ -182,6 +194,31 @@ def _solve_maybe(mdp: MDP, maybe: np.ndarray, X: np.ndarray, policy: np.ndarray,
         raise InconsistencyError(f"the component graph of the maybe states is not acyclic "
                                  f"({done} of {n_scc} components solved)")
     return iterations
+
+
+def _few_large(size: np.ndarray, k: int) -> bool:
+    """Whether components of at least :data:`BIG_COMPONENT` states hold most (a
+    :data:`WHOLE_SHARE`) of the *k* maybe states: the layers then buy nothing, and
+    interval iteration on them rarely converges (consensus.6: six components, 152k
+    states the largest), so the maybe states are solved at once instead."""
+    return bool(size[size >= BIG_COMPONENT].sum() >= WHOLE_SHARE * k)
+
+
+def _whole(mdp: MDP, maybe: np.ndarray, X: np.ndarray, policy: np.ndarray) -> int:
+    """The maximum on all maybe states at once, by :func:`checker.maxprob.max_reachability_from`
+    (policy iteration from a proper policy, LU solves, certified bounds), before any
+    component is solved (so *X* is still 1 exactly on the probability-1 states)."""
+    from checker.maxprob import max_reachability_from
+
+    p1 = X[:, 0] == 1.0
+    p0 = ~maybe & ~p1
+    r = max_reachability_from(mdp, p1, p0, p1, policy=False)
+    ms = np.flatnonzero(maybe)
+    X[ms, 0] = r.values[ms]
+    X[ms, 1] = r.lower[ms]
+    X[ms, 2] = r.upper[ms]
+    policy[ms] = r.policy[ms]
+    return r.iterations
 
 
 def _segment_best(val: np.ndarray, n_ch: np.ndarray, minimize: bool = False

@@ -216,6 +216,49 @@ def test_the_policy_iteration_fallback_of_components(monkeypatch):
         assert np.all(c.lower <= 1 - comp.values + 1e-12) and np.all(c.upper >= 1 - comp.values - 1e-12)
 
 
+def test_large_components_are_solved_at_once(monkeypatch):
+    """When big components hold most maybe states, the maximum skips the layers (policy
+    iteration on all of them at once) and gives the same values and sound bounds."""
+    calls = []
+    whole = reach_module._whole
+    monkeypatch.setattr(reach_module, "_whole", lambda *a: calls.append(1) or whole(*a))
+    monkeypatch.setattr(reach_module, "BIG_COMPONENT", 5)
+    for seed in range(30):
+        m = random_labelled_mdp(80, rng=seed, actions=3, branching=2)
+        tgt = m.labels["a"]
+        a = max_reachability(m, tgt)
+        n_calls = len(calls)
+        b = reachability_scc(m, tgt)
+        assert np.array_equal(a.prob0, b.prob0) and np.array_equal(a.prob1, b.prob1)
+        assert np.allclose(a.values, b.values, atol=1e-12), seed
+        assert np.all(b.lower <= a.values + 1e-12) and np.all(b.upper >= a.values - 1e-12)
+        assert b.delta <= 1e-9
+        maybe = ~a.prob0 & ~a.prob1
+        if maybe.any():  # the policy is optimal for the values found
+            q = m.matrix @ b.values
+            assert np.allclose(q[b.policy[maybe]], b.values[maybe], atol=1e-9)
+        # the minimum keeps its own path
+        reachability_scc(absorbing(m, tgt), tgt, minimize=True)
+        assert len(calls) == n_calls + (1 if maybe.any() and reach_module._few_large(
+            _scc_sizes(m, maybe), int(maybe.sum())) else 0)
+    assert len(calls) >= 10
+
+
+def _scc_sizes(m, maybe):
+    from scipy.sparse import csgraph
+    import scipy.sparse as sp
+
+    ms = np.flatnonzero(maybe)
+    t_state = np.repeat(m.choice_state, np.diff(m.indptr))
+    inner = maybe[t_state] & maybe[m.succ]
+    loc = np.full(m.n_states, -1)
+    loc[ms] = np.arange(len(ms))
+    g = sp.csr_array((np.ones(int(inner.sum())), (loc[t_state[inner]], loc[m.succ[inner]])),
+                     shape=(len(ms), len(ms)))
+    _n, comp = csgraph.connected_components(g, directed=True, connection="strong")
+    return np.bincount(comp)
+
+
 def test_bounds_stay_strictly_inside_where_the_graph_has_not_decided():
     # reaching the goal has probability 1 - 2^-60: rounding makes it 1.0, the bounds must not
     b = MDPBuilder()
