@@ -6,9 +6,9 @@ scaled by gamma). A sparse LU is exact up to floating point and fast when the
 matrix has a small bandwidth (grids, chains), but on graphs with random
 long-range edges its fill-in explodes (a 19k-state random chain: 28 s and
 10^7 factor entries, against 0.02 s for BiCGSTAB). :func:`choose_method`
-decides from the strongly connected components (when all are small the LU goes
-block by block, :class:`BlockLU`) and else the bandwidth after reverse
-Cuthill-McKee ordering, and
+decides from the bandwidth after reverse Cuthill-McKee ordering (the LU goes
+block by block, :class:`BlockLU`, when the matrix falls apart into small strongly
+connected components), and
 :func:`solve` falls back to the LU whenever the iterative answer does not meet
 its residual test. Callers that need soundness certify the answer themselves
 (e.g. :func:`absorbing_bounds`).
@@ -68,10 +68,6 @@ def choose_method(a: sp.sparray | sp.spmatrix, method: str = "auto") -> str:
     n = a.shape[0]
     if n <= DIRECT_MIN_STATES:
         return "direct"
-    if n >= BLOCK_MIN_STATES and _small_components(a):
-        log.debug("%d unknowns in strongly connected components of at most %d: block LU",
-                  n, DIRECT_MIN_STATES)
-        return "direct"
     bw = rcm_bandwidth(a)
     planar = bw <= PLANAR_BANDWIDTH_FACTOR * np.sqrt(n)
     chosen = "direct" if n * bw <= DIRECT_FILL_BUDGET or planar else "iterative"
@@ -102,30 +98,42 @@ BLOCK_MAX_SCC_SHARE = 0.5
 BLOCK_SIZE = 50_000
 
 
-def _small_components(a) -> bool:
-    """Whether no strongly connected component of *a* has more than DIRECT_MIN_STATES unknowns.
-
-    The LU is then block by block (:class:`BlockLU`), its fill confined to components
-    no larger than those :func:`choose_method` always factors (a chain that moves
-    forward: consensus protocols, counters, deadlines), however scattered the matrix
-    is as a whole.
-    """
-    from scipy.sparse import csgraph
-
-    _n, lab = csgraph.connected_components(sp.csr_array(a), directed=True, connection="strong")
-    return bool(np.bincount(lab).max() <= DIRECT_MIN_STATES)
-
-
 def _factor(a):
     """A :class:`BlockLU` of *a* when its components are small, else SuperLU's LU."""
     import scipy.sparse.linalg as spla  # loaded when first needed (start-up)
 
     n = a.shape[0]
     if n >= BLOCK_MIN_STATES:
+        _release_freed()   # (the last factors, freed by now)
         blocks = _block_order(a)
-        if blocks is not None:
-            return BlockLU(a, *blocks)
+        lu = BlockLU(a, *blocks) if blocks is not None else spla.splu(sp.csc_matrix(a))
+        _release_freed()
+        return lu
     return spla.splu(sp.csc_matrix(a))
+
+
+def _release_freed() -> None:
+    """Hand the C heap's free pages back to the operating system (glibc's ``malloc_trim``).
+
+    SuperLU's workspace is freed when a factorization ends, but it lies among many
+    smaller blocks on the C heap, which glibc does not shrink by itself: without this,
+    each policy-iteration step on the consensus.6 product kept another ~100 MB of
+    freed memory in the process. Does nothing where there is no glibc.
+    """
+    global _TRIM
+    if _TRIM is None:
+        import ctypes
+        import ctypes.util
+
+        try:
+            _TRIM = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim
+        except (OSError, AttributeError):
+            _TRIM = False
+    if _TRIM:
+        _TRIM(0)
+
+
+_TRIM = None
 
 
 def _block_order(a) -> tuple[np.ndarray, np.ndarray] | None:

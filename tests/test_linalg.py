@@ -217,3 +217,22 @@ def test_block_order_is_topological(monkeypatch):
     block = np.searchsorted(cuts, pos, side="right") - 1
     assert np.all(block[c.row[~between]] == block[c.col[~between]])
     assert cuts[0] == 0 and cuts[-1] == 1000 and np.all(np.diff(cuts) > 0)
+
+
+def test_large_factorizations_hand_freed_heap_back(monkeypatch):
+    calls = []
+    monkeypatch.setattr(linalg, "_TRIM", lambda pad: calls.append(pad) or 1)
+    monkeypatch.setattr(linalg, "BLOCK_MIN_STATES", 100)
+    rng = np.random.default_rng(5)
+    p, b = _forward_chain(500, rng)
+    a = sp.identity(500, format="csc") - p
+    x, _ = linalg.solve(a, b, method="direct")
+    assert calls == [0, 0]        # before (the last factors) and after the factorization
+    assert np.max(np.abs(b - a @ x)) <= 1e-15
+    calls.clear()
+    linalg.solve(a[:50, :50], b[:50], method="direct")   # small: SuperLU alone, no trim
+    assert calls == []
+    if linalg._TRIM is not None:
+        monkeypatch.setattr(linalg, "_TRIM", None)        # the real one (glibc) loads and runs
+        linalg._release_freed()
+        assert linalg._TRIM is False or callable(linalg._TRIM)
