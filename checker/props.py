@@ -123,13 +123,25 @@ def _derived(model: MDP, *, labels: dict[str, np.ndarray] | None = None,
     return out
 
 
+def _already_absorbing(model: MDP, zs: np.ndarray) -> bool:
+    """Whether each state of *zs* has one choice whose one transition is a self-loop (a
+    PRISM model built without expanding the states that decide its properties): then
+    :func:`absorbing` returns the model itself instead of a copy."""
+    rs, ip = model.row_starts, model.indptr
+    if not np.all(rs[zs + 1] - rs[zs] == 1):
+        return False
+    ch = rs[zs]
+    return bool(np.all(ip[ch + 1] - ip[ch] == 1) and np.all(model.succ[ip[ch]] == zs))
+
+
 def absorbing(model: MDP, states: np.ndarray) -> MDP:
     """*model* with every state of the mask *states* given one self-loop choice instead
-    of its choices (labels are not kept)."""
+    of its choices (labels are not kept; *model* itself when those states are absorbing
+    already)."""
     from ltlmdp.mdp import _add_selfloops
 
     z = np.asarray(states, dtype=bool)
-    if not z.any():
+    if not z.any() or _already_absorbing(model, np.flatnonzero(z)):
         return model
     kept = ~z[model.choice_state]
     counts = np.diff(model.row_starts)

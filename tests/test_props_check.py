@@ -420,3 +420,31 @@ def test_random_programs_agree_with_storm(tmp_path, seed):
 @pytest.mark.parametrize("seed", range(5, 105))
 def test_many_random_programs_agree_with_storm(tmp_path, seed):
     storm_cross_check(tmp_path, seed)
+
+
+def test_absorbing_returns_the_model_when_its_states_are_absorbing_already(monkeypatch):
+    import checker.props as props_module
+
+    b = MDPBuilder()
+    b.add_states(4)
+    b.add_choice(0, "x", {1: 0.5, 2: 0.5})
+    b.add_choice(0, "y", {3: 1.0})
+    b.add_choice(1, "x", {1: 1.0})                  # absorbing
+    b.add_choice(2, "x", {2: 0.5, 0: 0.5})          # a self-loop among others: not absorbing
+    b.add_choice(3, "x", {3: 1.0})
+    b.add_choice(3, "y", {3: 1.0})                  # two choices: not one self-loop choice
+    m = b.build()
+    mask = np.array([False, True, False, False])
+    assert absorbing(m, mask) is m
+    for other in ([False, True, True, False], [False, False, False, True], [True, False, False, False]):
+        a = absorbing(m, np.array(other))
+        assert a is not m
+        for s in np.flatnonzero(other):             # one self-loop choice each
+            (c,) = a.choices_of(int(s))
+            assert a.successors(c)[0].tolist() == [s]
+    # the same answers as the copy it would have made
+    monkeypatch.setattr(props_module, "_already_absorbing", lambda *a: False)
+    copy = absorbing(m, mask)
+    assert copy is not m and copy.n_choices == m.n_choices
+    assert np.array_equal(copy.succ, m.succ) and np.array_equal(copy.prob, m.prob)
+    assert np.allclose(max_reachability(copy, mask).values, [1.0, 1.0, 1.0, 0.0])
