@@ -152,13 +152,16 @@ def _reachable_full(model: MDP, delta: np.ndarray, letters: np.ndarray, s0: np.n
                     q0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Keys ``s * nq + q`` of the reachable pairs in breadth-first order, via the full pair graph.
 
-    Also returns the pair graph's column array and the product state of each
-    pair graph node (``-1`` if unreachable), for :func:`_assemble`.
+    Also returns the pair graph's column array and its reachable nodes in
+    breadth-first order (node ``q * n + s``), for :func:`_node_ids` and
+    :func:`_assemble`.
 
     Pair ``(s, q)`` is node ``q * n + s``; its edges are those of ``s`` in the
     model (all its choices' transitions), each to ``(t, delta[q, L(t)])``, so the
     CSR of the pair graph is the model's per-state transition ranges repeated
-    once per automaton state.
+    once per automaton state. Every array is made in the index type, and the ones
+    the search needs alone are dropped before the keys are made (on firewire's
+    212k-state model: 28 MB at the peak against 16).
     """
     from scipy.sparse import csgraph, csr_array
 
@@ -166,10 +169,13 @@ def _reachable_full(model: MDP, delta: np.ndarray, letters: np.ndarray, s0: np.n
     nq = delta.shape[0]
     succ = model.succ
     n_t = len(succ)
-    t_start = model.indptr[model.row_starts].astype(np.int64)  # transitions of each state
-    indptr = (t_start[None, :-1] + n_t * np.arange(nq, dtype=np.int64)[:, None]).ravel()
-    indptr = np.append(indptr, nq * n_t)
     idx_type = np.int32 if nq * max(n, n_t) < 2 ** 31 else np.int64
+    t_start = model.indptr[model.row_starts[:-1]]  # first transition of each state
+    indptr = np.empty(nq * n + 1, dtype=idx_type)
+    for q in range(nq):
+        np.add(t_start, n_t * q, out=indptr[q * n:(q + 1) * n], casting="unsafe")
+    indptr[nq * n] = nq * n_t
+    del t_start
     indices = np.empty(nq * n_t, dtype=idx_type)
     # (in the index type: no int64 temporary per transition)
     letter_of_succ = letters.astype(np.int32 if len(delta[0]) < 2 ** 31 else np.int64)[succ]
@@ -177,24 +183,38 @@ def _reachable_full(model: MDP, delta: np.ndarray, letters: np.ndarray, s0: np.n
         col = indices[q * n_t:(q + 1) * n_t]
         np.take(delta[q].astype(idx_type), letter_of_succ, out=col)
         col *= n
-        col += succ.astype(idx_type, copy=False)
+        np.add(col, succ, out=col, casting="unsafe")  # (fits: the index type holds nq * n)
+    del letter_of_succ
     sources = q0 * n + s0
     if len(sources) == 1:
-        g = csr_array((unit_weights(len(indices)), indices, indptr.astype(idx_type)),
-                      shape=(nq * n, nq * n))
+        g = csr_array((unit_weights(len(indices)), indices, indptr), shape=(nq * n, nq * n))
+        del indptr
         order = csgraph.breadth_first_order(g, int(sources[0]), directed=True,
-                                            return_predecessors=False).astype(np.int64)
+                                            return_predecessors=False)
     else:  # one extra node with an edge to each initial pair; its own place is dropped
         ext_idx = np.concatenate([indices, sources.astype(idx_type)])
         ext_ptr = np.append(indptr, len(ext_idx)).astype(idx_type)
+        del indptr
         g = csr_array((unit_weights(len(ext_idx)), ext_idx, ext_ptr),
                       shape=(nq * n + 1, nq * n + 1))
+        del ext_idx, ext_ptr
         order = csgraph.breadth_first_order(g, nq * n, directed=True,
-                                            return_predecessors=False).astype(np.int64)[1:]
+                                            return_predecessors=False)[1:]
         order[:len(sources)] = sources   # the first layer, in the model's order
-    node_ids = np.full(nq * n, -1, dtype=np.int64)
+    del g
+    order = order.astype(np.int64)
+    keys = order % n
+    keys *= nq
+    keys += order // n
+    return keys, indices, order
+
+
+def _node_ids(order: np.ndarray, size: int) -> np.ndarray:
+    """The product state of each pair graph node (``-1``: unreachable), from the reachable
+    nodes *order* of :func:`_reachable_full`."""
+    node_ids = np.full(size, -1, dtype=np.int64)
     node_ids[order] = np.arange(len(order))
-    return (order % n) * nq + order // n, indices, node_ids
+    return node_ids
 
 
 def build_product(model: MDP, automaton: RabinAutomaton, *, limit: int = DEFAULT_PRODUCT_LIMIT,
@@ -251,12 +271,15 @@ def build_product(model: MDP, automaton: RabinAutomaton, *, limit: int = DEFAULT
     s0 = np.asarray(model.initial_states, dtype=np.int64)   # the first is model.initial
     q0 = delta[automaton.initial, letters[s0]].astype(np.int64)
     if method == "full":
-        keys, g_indices, node_ids = _reachable_full(model, delta, letters, s0, q0)
+        keys, g_indices, order = _reachable_full(model, delta, letters, s0, q0)
         if len(keys) > limit:
             raise _limit_error(limit, model, nq)
-        same = _same_shape(model, automaton, keys)
-        if same is not None:
-            return same
+        p_q = _shape_states(model, nq, keys)
+        if p_q is not None:
+            del keys, g_indices, order  # (the pair graph is not needed)
+            return _same_shape(model, automaton, p_q)
+        node_ids = _node_ids(order, nq * model.n_states)
+        del order
         return _assemble(model, automaton, letters, keys, None, None, None,
                          pair_graph=(g_indices, node_ids), n_initial=len(s0))
     keys_order = [s0 * nq + q0]
@@ -288,9 +311,9 @@ def build_product(model: MDP, automaton: RabinAutomaton, *, limit: int = DEFAULT
         keys_order.append(new)
         frontier = new
     keys = np.concatenate(keys_order)
-    same = _same_shape(model, automaton, keys)
-    if same is not None:
-        return same
+    p_q = _shape_states(model, nq, keys)
+    if p_q is not None:
+        return _same_shape(model, automaton, p_q)
     order = sorted_keys = None
     if not dense:
         order = np.argsort(keys)
@@ -335,8 +358,27 @@ def _dense_product(model: MDP, automaton: RabinAutomaton, letters: np.ndarray) -
 
 
 
-def _same_shape(model: MDP, automaton: RabinAutomaton, keys: np.ndarray) -> Product | None:
-    """The product on the model's own arrays when it is isomorphic to the model, else None.
+def _shape_states(model: MDP, nq: int, keys: np.ndarray) -> np.ndarray | None:
+    """The automaton state ``q(s)`` of each model state when the product on the reachable
+    pairs *keys* is isomorphic to the model (see :func:`_same_shape`), else None."""
+    n = model.n_states
+    k = len(model.initial_states)
+    if len(keys) != n or not np.array_equal(model.initial_states, np.arange(k)):
+        return None
+    p_s = keys // nq
+    seen = np.zeros(n, dtype=bool)
+    seen[p_s] = True
+    if not seen.all():   # n keys that do not cover the n states: one occurs twice
+        return None
+    del seen
+    p_q = np.empty(n, dtype=np.int64)
+    p_q[p_s] = keys % nq
+    return p_q
+
+
+def _same_shape(model: MDP, automaton: RabinAutomaton, p_q: np.ndarray) -> Product:
+    """The product on the model's own arrays when it is isomorphic to the model, *p_q*
+    (from :func:`_shape_states`) the automaton state of each model state.
 
     That is the case when every model state occurs in exactly one reachable pair (the
     automaton state is a function of the model state, e.g. ``F goal`` on a model whose
@@ -349,16 +391,7 @@ def _same_shape(model: MDP, automaton: RabinAutomaton, keys: np.ndarray) -> Prod
     reads the product through ``state_mdp``/``state_aut``).
     """
     n = model.n_states
-    nq = automaton.n_states
     k = len(model.initial_states)
-    if len(keys) != n or not np.array_equal(model.initial_states, np.arange(k)):
-        return None
-    p_s = keys // nq
-    if n and int(np.bincount(p_s, minlength=n).max()) != 1:
-        return None
-    p_q = np.empty(n, dtype=np.int64)
-    p_q[p_s] = keys % nq
-    del p_s
     state_mdp = np.arange(n, dtype=np.int64)
     choice = np.arange(model.n_choices, dtype=np.int64)
     prod_mdp = _unchecked_mdp(model, model.row_starts, model.indptr, model.succ, model.prob,

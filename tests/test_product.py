@@ -173,3 +173,50 @@ def test_product_not_shared_when_the_initial_state_is_not_first():
     assert prod.mdp.succ is not m.succ          # copied, breadth-first from state 1
     assert prod.initial == 0 and prod.state_mdp[0] == 1
     assert prod.n_states == m.n_states
+
+
+@pytest.mark.parametrize("method", ["full", "bfs"])
+def test_product_with_as_many_pairs_as_states_but_not_one_each_is_not_shared(method):
+    """3 pairs on a 3-state model: state 0 with both automaton states, state 2 in none
+    (unreachable); the product must not be taken for the model itself."""
+    from ltlmdp.automata.translate import translate
+    from ltlmdp.mdp import MDPBuilder
+
+    b = MDPBuilder()
+    b.add_states(3)
+    b.declare_label("a")
+    b.label(1, "a")
+    b.add_choice(0, "x", {1: 1.0})
+    b.add_choice(1, "x", {0: 1.0})
+    b.add_choice(2, "x", {2: 1.0})
+    m = b.build()
+    aut = translate("F a")
+    prod = build_product(m, aut, method=method)
+    assert prod.n_states == 3 and prod.mdp.succ is not m.succ
+    assert sorted(prod.state_mdp.tolist()) == [0, 0, 1]
+    order, edges = explicit_product(m, aut)
+    pair = list(zip(prod.state_mdp.tolist(), prod.state_aut.tolist()))
+    assert sorted(pair) == sorted(order) and pair[0] == order[0]
+
+
+@pytest.mark.parametrize("initial", [[3, 0, 5], [0, 1], [2, 7, 4, 0]])
+def test_full_and_bfs_products_agree_with_several_initial_states(initial):
+    """The pair graph's search from an extra node (several initial pairs): the same pairs,
+    the initial ones first in the model's order, as the breadth-first construction."""
+    from ltlmdp.automata.translate import translate
+    from ltlmdp.models.gridworld import gridworld
+
+    g = gridworld(6)
+    m = MDP.from_arrays(g.row_starts, g.indptr, g.succ, g.prob, actions=g.choice_action,
+                        action_names=g.action_names, labels=dict(g.labels),
+                        initial_states=initial)
+    aut = translate("GF A & G !C", degeneralize=True)
+    a = build_product(m, aut, method="full")
+    b = build_product(m, aut, method="bfs")
+    k = len(initial)
+    for p in (a, b):
+        assert p.state_mdp[:k].tolist() == initial
+        assert p.mdp.initial_states.tolist() == list(range(k))
+    pa = sorted(zip(a.state_mdp.tolist(), a.state_aut.tolist()))
+    assert pa == sorted(zip(b.state_mdp.tolist(), b.state_aut.tolist()))
+    assert a.mdp.n_transitions == b.mdp.n_transitions and a.n_states == b.n_states

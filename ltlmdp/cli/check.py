@@ -159,9 +159,6 @@ def run(args: argparse.Namespace) -> int:
     _props.check_options(args)
     if _props.wants_properties(args):
         return _props.run(args)
-    import checker
-    from checker.maxprob import accepting_ecs
-
     check_outputs(args)
     if (args.policy_kind is not None or args.temperature is not None) and not args.policy:
         raise ParameterError("--policy-kind and --temperature describe a --policy file (expected "
@@ -175,6 +172,9 @@ def run(args: argparse.Namespace) -> int:
     aut_info: dict = {}
     model, aut, prod = read_and_build(stage, args, lambda a, m: _automaton(a, m, aut_info),
                                       model_aware=True)
+    import checker  # after the model is built: its imports (scipy) add to the build's peak memory
+    from checker.maxprob import accepting_ecs
+
     objective = "pmin" if args.pmin else "pmax"
     pol = None
     if args.policy:  # read (and so reject) a policy that does not belong before the solve

@@ -182,7 +182,10 @@ class _HashIndex:
         live = old_k != -1
         bits = self.bits
         while (self.count + extra) * 2 > (1 << bits):
-            bits += 2                      # grow fourfold: fewer rehashes of everything
+            # grow twofold: a fourfold step left the table up to 8 times the keys (csma.4-2,
+            # 762k states: 4M slots, 64 MB, against 2M slots, 32 MB, and no slower, the
+            # rehashes being a geometric series)
+            bits += 1
         self._alloc(bits)
         self._probe(old_k[live], old_v[live])
 
