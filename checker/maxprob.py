@@ -269,7 +269,7 @@ def max_reachability_from(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.n
     maybe = ~p0 & ~p1
     values = np.where(p1, 1.0, 0.0)
     want_policy = policy
-    policy = mdp.row_starts[:-1].astype(np.int64).copy()
+    policy = mdp.row_starts[:-1].astype(np.int64)  # (a copy)
     cs = mdp.choice_state
 
     if want_policy:

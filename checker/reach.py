@@ -114,7 +114,7 @@ def reachability_scc(mdp: MDP, target: np.ndarray, *, minimize: bool = False) ->
     maybe = ~p0 & ~p1
     # columns: value, lower bound, upper bound
     X = np.repeat(np.where(p1, 1.0, 0.0)[:, None], 3, axis=1)
-    policy = mdp.row_starts[:-1].astype(np.int64).copy()
+    policy = mdp.row_starts[:-1].astype(np.int64)  # (a copy)
     iterations = 0
     if maybe.any():
         iterations = _solve_maybe(mdp, maybe, X, policy, minimize and not dtmc)

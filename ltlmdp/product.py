@@ -96,7 +96,8 @@ class Product:
     state_mdp, state_aut : ndarray of int64
         The (MDP state, automaton state) of each product state.
     choice_origin : ndarray of int64
-        The MDP choice each product choice copies.
+        The MDP choice each product choice copies (a property: ``0, 1, ...`` made when
+        asked for, on a product that is the model itself).
     pairs : tuple of RabinPair
         The acceptance lifted to product states (masks over product states).
     """
@@ -106,8 +107,17 @@ class Product:
     automaton: RabinAutomaton
     state_mdp: np.ndarray
     state_aut: np.ndarray
-    choice_origin: np.ndarray
+    _choice_origin: np.ndarray | None   # None: every product choice is the model's own
     pairs: tuple[RabinPair, ...]
+
+    @property
+    def choice_origin(self) -> np.ndarray:
+        """The MDP choice each product choice copies."""
+        if self._choice_origin is not None:
+            return self._choice_origin
+        out = np.arange(self.mdp.n_choices, dtype=np.int64)
+        out.setflags(write=False)
+        return out
 
     @property
     def n_states(self) -> int:
@@ -393,13 +403,14 @@ def _same_shape(model: MDP, automaton: RabinAutomaton, p_q: np.ndarray) -> Produ
     n = model.n_states
     k = len(model.initial_states)
     state_mdp = np.arange(n, dtype=np.int64)
-    choice = np.arange(model.n_choices, dtype=np.int64)
     prod_mdp = _unchecked_mdp(model, model.row_starts, model.indptr, model.succ, model.prob,
                               model.choice_action, dict(model.labels), k)
-    for a in (state_mdp, p_q, choice):
+    for a in (state_mdp, p_q):
         a.setflags(write=False)
     pairs = tuple(p.lifted(p_q) for p in automaton.pairs)
-    return Product(prod_mdp, model, automaton, state_mdp, p_q, choice, pairs)
+    # the choices are the model's own: choice_origin is made when asked for (8 bytes a
+    # choice less, 3.8 MB on firewire's model)
+    return Product(prod_mdp, model, automaton, state_mdp, p_q, None, pairs)
 
 
 def _assemble(model: MDP, automaton: RabinAutomaton, letters: np.ndarray, keys: np.ndarray,
