@@ -2,7 +2,7 @@
 
 Discounted solvers (:mod:`synth.discounted`):
 
-- :func:`solve_discounted` -- optimal discounted utility and policy: LP (cvxpy, Clarabel), policy iteration, value iteration
+- :func:`solve_discounted` -- optimal discounted utility and policy: LP (Clarabel through cvxpy, or HiGHS's dual simplex), policy iteration, value iteration
 - :func:`evaluate_policy` -- exact discounted utility of a stationary policy
 - :func:`greedy_policy` -- greedy policy of a value vector, deterministic ties
 - :func:`bellman_residual` -- ``||T U - U||_inf``

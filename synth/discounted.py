@@ -570,7 +570,7 @@ def _value_iteration(mdp: MDP, w: np.ndarray, gamma: float, eps: float, max_iter
 #: first-order PDLP (matrix-vector products only) is the one that scales.
 LP_SOLVER_PLANAR = "CLARABEL"
 LP_SOLVER_EXPANDER = "HIGHS-PDLP"
-LP_SOLVER_OTHER = "HIGHS-IPM"
+LP_SOLVER_EXPANDER_SMALL = "HIGHS-IPM"
 #: ``"auto"`` takes PDLP for expander-like models from this many free states up (below,
 #: HiGHS's interior point method is as fast and more accurate)
 LP_PDLP_MIN_STATES = 40_000
@@ -609,6 +609,11 @@ class LPReport:
         ``max(||A^T y - 1||_inf, max(-y))``: how far the duals are from feasible.
     seconds : float
         Time of presolve, model building and the solver call.
+    simplex_iterations : int or None
+        :data:`LP_SOLVER_WARM` only: the dual simplex's pivots from its starting basis.
+    start_sweeps : int or None
+        :data:`LP_SOLVER_WARM` only: the value-iteration sweeps of the greedy policy whose
+        basis the simplex started from.
     """
 
     solver: str
@@ -622,9 +627,12 @@ class LPReport:
     primal_residual: float
     dual_residual: float
     seconds: float
+    simplex_iterations: int | None = None
+    start_sweeps: int | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return {k: (float(v) if isinstance(v, float) else v) for k, v in self.__dict__.items()}
+        return {k: (float(v) if isinstance(v, float) else v) for k, v in self.__dict__.items()
+                if v is not None}
 
 
 def lp_presolve(mdp: MDP, w: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndarray]:
@@ -647,21 +655,33 @@ def lp_presolve(mdp: MDP, w: np.ndarray, gamma: float) -> tuple[np.ndarray, np.n
     return fixed, values
 
 
-def _lp_structure_solver(mdp: MDP, free: np.ndarray) -> str:
-    """The LP solver ``"auto"`` takes, by the structure of the free states' graph.
+def _lp_structure_solver(mdp: MDP, w: np.ndarray, gamma: float, free: np.ndarray
+                         ) -> tuple[str, tuple[np.ndarray, int] | None]:
+    """The LP solver ``"auto"`` takes, by the structure of the free states' graph and by
+    how good a start value-iteration sweeps give the warm simplex; returns the solver's
+    name and, for :data:`LP_SOLVER_WARM`, its start (:func:`_lp_start`).
 
-    Clarabel when the graph of all choices is planar-like (bandwidth after reverse
-    Cuthill-McKee at most :data:`ltlmdp.linalg.PLANAR_BANDWIDTH_FACTOR` x sqrt(n)) or
-    small (:data:`ltlmdp.linalg.DIRECT_MIN_STATES`); PDLP when the first-choice chain
-    is one policy iteration would evaluate iteratively (random long-range transitions,
-    :func:`ltlmdp.linalg.choose_method`) and it has at least :data:`LP_PDLP_MIN_STATES`
-    states; HiGHS's interior point method otherwise (the measurements are at
-    :data:`LP_SOLVER_PLANAR`).
+    On random long-range transitions, where policy iteration evaluates iteratively
+    (:func:`ltlmdp.linalg.choose_method` on the first-choice chain), every factorisation
+    fills in, the simplex's basis LU included: HiGHS's first-order PDLP from
+    :data:`LP_PDLP_MIN_STATES` free states up, its interior point method below.
+    Otherwise :data:`LP_SOLVER_WARM`, unless the sweeps have not reached more than
+    :data:`LP_WARM_MAX_UNREACHED` of the free states (their values are still 0: no
+    reward within :data:`LP_START_SWEEPS` steps, as far from the goal on large grids,
+    where the simplex then needs thousands of pivots): then Clarabel when the graph of
+    all choices is planar-like (bandwidth after reverse Cuthill-McKee at most
+    :data:`ltlmdp.linalg.PLANAR_BANDWIDTH_FACTOR` x sqrt(n); its sparse LDL^T stays
+    sparse there), HiGHS's interior point method if not. The measurements are at
+    :data:`LP_SOLVER_PLANAR`.
     """
     idx = np.flatnonzero(free)
     n = len(idx)
-    if n <= linalg.DIRECT_MIN_STATES:
-        return LP_SOLVER_PLANAR
+    first = _policy_matrix(mdp, mdp.row_starts[:-1].astype(np.int64))[idx][:, idx]
+    if linalg.choose_method(first) == "iterative":
+        return (LP_SOLVER_EXPANDER if n >= LP_PDLP_MIN_STATES else LP_SOLVER_EXPANDER_SMALL), None
+    start, sweeps, u0 = _lp_start(mdp, w, gamma)
+    if np.count_nonzero(u0[idx] == 0.0) <= LP_WARM_MAX_UNREACHED * n:
+        return LP_SOLVER_WARM, (start, sweeps)
     rows = np.flatnonzero(free[mdp.choice_state])
     to_free = np.full(mdp.n_states, -1, dtype=np.int64)
     to_free[idx] = np.arange(n)
@@ -669,11 +689,109 @@ def _lp_structure_solver(mdp: MDP, free: np.ndarray) -> str:
     graph = sp.csr_array((np.ones(g.nnz), (to_free[mdp.choice_state[rows]][g.row], g.col)),
                          shape=(n, n))
     if linalg.rcm_bandwidth(graph) <= linalg.PLANAR_BANDWIDTH_FACTOR * np.sqrt(n):
-        return LP_SOLVER_PLANAR
-    first = _policy_matrix(mdp, mdp.row_starts[:-1].astype(np.int64))[idx][:, idx]
-    if n >= LP_PDLP_MIN_STATES and linalg.choose_method(first) == "iterative":
-        return LP_SOLVER_EXPANDER
-    return LP_SOLVER_OTHER
+        return LP_SOLVER_PLANAR, None
+    return LP_SOLVER_EXPANDER_SMALL, None
+
+
+def _lp_start(mdp: MDP, w: np.ndarray, gamma: float) -> tuple[np.ndarray, int, np.ndarray]:
+    """The warm simplex's starting policy: greedy (exact argmax, ties to the lowest index)
+    for at most :data:`LP_START_SWEEPS` value-iteration sweeps from 0, stopped as PI's
+    warm start is (:data:`WARM_START_REL`); returns ``(policy, sweeps, values)``."""
+    eps = WARM_START_REL * _scale(w, gamma) * 2.0 * gamma / (1.0 - gamma)
+    u0, sweeps, _ = _value_iteration(mdp, w, gamma, eps, LP_START_SWEEPS, None)
+    start, _ = _greedy(mdp, gamma * (mdp.matrix @ u0), 0.0, None)
+    return start, int(sweeps), u0
+
+
+#: the solver that starts HiGHS's dual simplex from the basis of a greedy policy
+#: (:func:`_lp_highs_warm`)
+LP_SOLVER_WARM = "HIGHS-WARM"
+#: at most this many value-iteration sweeps (from 0, stopped as PI's warm start is, see
+#: :data:`WARM_START_REL`) choose the policy whose basis the warm dual simplex starts from
+LP_START_SWEEPS = 100
+#: ``"auto"`` takes the warm simplex only when the sweeps leave at most this fraction of
+#: the free states at value 0 (unreached; 60% on the 100x100 grid's product, at most 0.4%
+#: on the PRISM models' products)
+LP_WARM_MAX_UNREACHED = 0.05
+
+_HIGHS_STATUS = {"Optimal": "optimal", "Infeasible": "infeasible", "Unbounded": "unbounded",
+                 "Primal infeasible or unbounded": "infeasible",
+                 "Time limit reached": "max_iterations", "Iteration limit reached": "max_iterations"}
+
+
+def _lp_highs_warm(mdp: MDP, w: np.ndarray, gamma: float, a: sp.csr_array, rhs: np.ndarray,
+                   rows: np.ndarray, f_idx: np.ndarray, options: Mapping[str, Any],
+                   first: tuple[np.ndarray, int] | None = None) -> tuple[np.ndarray | None, np.ndarray | None, str, dict[str, int]]:
+    """The LP ``min sum(x) s.t. a x >= rhs`` by HiGHS's dual simplex (through highspy,
+    which cvxpy installs with HiGHS), started from the basis of a policy.
+
+    Every deterministic policy ``pi`` gives a basis of this LP: the free states' values
+    and the slacks of the choices ``pi`` does not take are basic, the rows of the choices
+    it takes are tight. That basis is dual feasible whatever ``pi`` is (its duals
+    ``(I - gamma P_pi)^{-T} 1`` are nonnegative) and primal feasible exactly when ``pi``
+    is optimal, so the dual simplex starts there and pivots until the LP's own
+    optimality conditions hold. The policy is the greedy one of at most
+    :data:`LP_START_SWEEPS` value-iteration sweeps from 0 (matrix-vector products): on the
+    93,344-state product of phil-nofair5 the simplex needs 62,738 pivots (200 s) from the
+    first-choice policy's basis and none from that one (its basis is already optimal;
+    10 sweeps suffice there), on coin4_K2's products 0 to 12. The optimality is the
+    LP's own: the basis is primal feasible for every constraint and its duals feasible
+    (both reported by :func:`_lp`), whoever proposed it.
+
+    *options* are HiGHS options (name: value, e.g. ``simplex_iteration_limit``), set
+    after this function's own; *first* is ``(policy, sweeps)`` of :func:`_lp_start`
+    when the caller has it already. Returns ``(x, duals, status, {"simplex_iterations",
+    "start_sweeps"})``; ``x`` and ``duals`` are None when HiGHS gives no optimal basis.
+    """
+    try:
+        import highspy
+    except ImportError as exc:  # pragma: no cover - cvxpy depends on highspy
+        raise ParameterError(f"the LP solver {LP_SOLVER_WARM} needs highspy ({exc})") from exc
+    start, sweeps = _lp_start(mdp, w, gamma)[:2] if first is None else first
+    row_of = np.full(mdp.n_choices, -1, dtype=np.int64)
+    row_of[rows] = np.arange(len(rows))
+    tight = row_of[start[f_idx]]
+    nr, nv = a.shape
+    ac = a.tocsc()
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = nv, nr
+    lp.col_cost_ = np.ones(nv)
+    lp.col_lower_ = np.full(nv, -highspy.kHighsInf)
+    lp.col_upper_ = np.full(nv, highspy.kHighsInf)
+    lp.row_lower_ = np.asarray(rhs, dtype=np.float64)
+    lp.row_upper_ = np.full(nr, highspy.kHighsInf)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = ac.indptr
+    lp.a_matrix_.index_ = ac.indices
+    lp.a_matrix_.value_ = ac.data
+    del ac
+    basis = highspy.HighsBasis()
+    basis.col_status = [highspy.HighsBasisStatus.kBasic] * nv
+    row_status = np.full(nr, highspy.HighsBasisStatus.kBasic, dtype=object)
+    row_status[tight] = highspy.HighsBasisStatus.kLower
+    basis.row_status = row_status.tolist()
+    basis.valid = True
+    with _no_c_stdout():  # HiGHS's banner goes to the process's stdout
+        h = highspy.Highs()
+        h.setOptionValue("output_flag", False)
+        h.setOptionValue("solver", "simplex")
+        h.setOptionValue("simplex_strategy", 1)  # dual simplex
+        h.setOptionValue("presolve", "off")      # the basis is of the LP as given
+        for key, value in options.items():
+            if h.setOptionValue(str(key), value) != highspy.HighsStatus.kOk:
+                raise ParameterError(f"HiGHS option {key}={value!r} was not accepted")
+        h.passModel(lp)
+        if h.setBasis(basis) != highspy.HighsStatus.kOk:
+            raise SolverError(f"HiGHS rejected the starting basis of {LP_SOLVER_WARM}")
+        h.run()
+    more = {"simplex_iterations": int(h.getInfo().simplex_iteration_count),
+            "start_sweeps": int(sweeps)}
+    status = _HIGHS_STATUS.get(h.modelStatusToString(h.getModelStatus()), "solver_error")
+    if status != "optimal":
+        return None, None, status, more
+    sol = h.getSolution()
+    return (np.asarray(sol.col_value, dtype=np.float64), np.asarray(sol.row_dual, dtype=np.float64),
+            status, more)
 
 
 @contextmanager
@@ -712,27 +830,32 @@ def _lp(mdp: MDP, w: np.ndarray, gamma: float, solver: str,
     ``min sum(U_F)`` subject to ``U(s) - gamma P_c[F] U_F >= W(s) + gamma P_c[X] U_X``
     for every choice ``c`` of a free state ``s``, where ``X`` are the states the
     presolve fixed (:func:`lp_presolve`) and ``F`` the others; rewards are scaled to
-    ``max |W| = 1``. Solved by cvxpy with *solver* (``"auto"``: by structure, see
-    :func:`_lp_structure_solver`; ``"HIGHS-PDLP"`` / ``"HIGHS-IPM"`` /
+    ``max |W| = 1``. Solved with *solver* (``"auto"``: by structure, see
+    :func:`_lp_structure_solver`; ``"HIGHS-WARM"``: :func:`_lp_highs_warm`;
+    ``"HIGHS-PDLP"`` / ``"HIGHS-IPM"`` /
     ``"HIGHS-SIMPLEX"``: HiGHS with that algorithm; any other installed cvxpy solver
     by name).
     """
-    import cvxpy as cp
-
     t0 = time.perf_counter()
     name = solver.upper()
-    installed = cp.installed_solvers()
-    known = set(installed) | {"AUTO"} | ({*_HIGHS_ALGORITHMS} if "HIGHS" in installed else set())
-    if name not in known:
-        raise ParameterError(
-            f"cvxpy solver {solver!r} is not installed{did_you_mean(name, known)} "
-            f"(installed: auto, {', '.join(installed)}"
-            f"{', ' + ', '.join(_HIGHS_ALGORITHMS) if 'HIGHS' in installed else ''})")
+    if name not in ("AUTO", LP_SOLVER_WARM):  # cvxpy's import (0.5 s) only when it is used
+        import cvxpy as cp
+
+        installed = cp.installed_solvers()
+        highs = {*_HIGHS_ALGORITHMS, LP_SOLVER_WARM} if "HIGHS" in installed else set()
+        known = set(installed) | {"AUTO"} | highs
+        if name not in known:
+            raise ParameterError(
+                f"cvxpy solver {solver!r} is not installed{did_you_mean(name, known)} "
+                f"(installed: auto, {', '.join(installed)}"
+                f"{', ' + ', '.join(sorted(highs)) if highs else ''})")
     n = mdp.n_states
     fixed, fixed_values = lp_presolve(mdp, w, gamma)
     free = ~fixed
+    first = None
     if name == "AUTO":
-        name = _lp_structure_solver(mdp, free) if free.any() else LP_SOLVER_PLANAR
+        name, first = (_lp_structure_solver(mdp, w, gamma, free) if free.any()
+                       else (LP_SOLVER_WARM, None))
     vals = fixed_values.copy()
     if not free.any():
         report = LPReport(name, "optimal", int(fixed.sum()), 0, 0, 0.0, 0.0, 0.0, 0.0, 0.0,
@@ -752,6 +875,17 @@ def _lp(mdp: MDP, w: np.ndarray, gamma: float, solver: str,
                          shape=(len(rows), len(f_idx)))
     a = (s_ind - gamma * p_free).tocsr()
     del s_ind, p_free
+    if name == LP_SOLVER_WARM:
+        x, y, status, iters = _lp_highs_warm(mdp, w, gamma, a, rhs, rows, f_idx,
+                                             solver_options or {}, first)
+        if x is None:
+            return None, status, LPReport(name, status, int(fixed.sum()), len(f_idx), len(rows),
+                                          math.nan, math.nan, math.nan, math.nan, math.nan,
+                                          time.perf_counter() - t0, **iters)
+        return _lp_finish(name, status, fixed, f_idx, rows, a, rhs, x, y, gamma, c, vals, t0,
+                          iters)
+    import cvxpy as cp
+
     u = cp.Variable(len(f_idx))
     cons = [a @ u >= rhs]
     prob = cp.Problem(cp.Minimize(cp.sum(u)), cons)
@@ -779,6 +913,15 @@ def _lp(mdp: MDP, w: np.ndarray, gamma: float, solver: str,
     x = np.asarray(u.value, dtype=np.float64)
     y = cons[0].dual_value
     y = np.zeros(len(rows)) if y is None else np.asarray(y, dtype=np.float64).ravel()
+    return _lp_finish(name, status, fixed, f_idx, rows, a, rhs, x, y, gamma, c, vals, t0, {})
+
+
+def _lp_finish(name: str, status: str, fixed: np.ndarray, f_idx: np.ndarray, rows: np.ndarray,
+               a: sp.csr_array, rhs: np.ndarray, x: np.ndarray, y: np.ndarray, gamma: float,
+               c: float, vals: np.ndarray, t0: float, more: Mapping[str, int]
+               ) -> tuple[np.ndarray, str, LPReport]:
+    """The LP's own optimality evidence for the normalised solution *x* with duals *y*
+    (:class:`LPReport`), and the values of every state (*vals*: the fixed ones already in)."""
     objective = float(x.sum())
     dual_objective = float(rhs @ y)
     scale_n = 1.0 / (1.0 - gamma)  # the scale of the normalised values
@@ -787,7 +930,7 @@ def _lp(mdp: MDP, w: np.ndarray, gamma: float, solver: str,
                    float(np.max(-y, initial=0.0)))
     report = LPReport(name, status, int(fixed.sum()), len(f_idx), len(rows), objective,
                       dual_objective, abs(objective - dual_objective) / max(1.0, abs(objective)),
-                      max(primal_res, 0.0), dual_res, time.perf_counter() - t0)
+                      max(primal_res, 0.0), dual_res, time.perf_counter() - t0, **more)
     vals[f_idx] = x * c
     return vals, status, report
 
@@ -840,11 +983,13 @@ def solve_discounted(
         every choice row ``c`` of ``s``, as one sparse constraint
         ``(S - gamma P) U >= W[choice_state]`` (``S`` the choice-to-state
         indicator), after a presolve that fixes the values of states that can
-        never reach a state of another reward (:func:`lp_presolve`), solved by
-        cvxpy with *solver* (``"auto"``: Clarabel, HiGHS's interior point method
-        or its PDLP, by the model's structure, see :func:`_lp_structure_solver`;
-        or any installed cvxpy solver by name, or ``"HIGHS-PDLP"`` /
-        ``"HIGHS-IPM"`` / ``"HIGHS-SIMPLEX"``). The LP's own optimality evidence
+        never reach a state of another reward (:func:`lp_presolve`), solved with
+        *solver* (``"auto"``: Clarabel through cvxpy on planar-like models, else
+        ``"HIGHS-WARM"``, HiGHS's dual simplex started from the basis of the
+        greedy policy of value-iteration sweeps, :func:`_lp_highs_warm`; see
+        :func:`_lp_structure_solver`; or any installed cvxpy solver by name, or
+        ``"HIGHS-PDLP"`` / ``"HIGHS-IPM"`` / ``"HIGHS-SIMPLEX"``: HiGHS through
+        cvxpy with that algorithm). The LP's own optimality evidence
         (duality gap, primal and dual residuals, :class:`LPReport`) is in
         ``extra["lp"]``. The LP's greedy policy is then polished by policy
         iteration started from it, so ``"lp"`` and ``"pi"`` return policies of
@@ -876,7 +1021,8 @@ def solve_discounted(
         matrix-vector products that save policy evaluations on models where
         values travel far, e.g. grids).
     solver_options : mapping, optional
-        Extra keyword arguments for cvxpy's ``Problem.solve``.
+        Extra keyword arguments for cvxpy's ``Problem.solve`` (HiGHS option values
+        with ``"HIGHS-WARM"``).
     evaluation : {"auto", "direct", "iterative"}
         How PI (and the LP's polish) evaluates a policy. ``"direct"``: sparse LU
         (``scipy.sparse.linalg.splu``). ``"iterative"``: BiCGSTAB, warm-started

@@ -123,7 +123,7 @@ def test_synthesize_reports_each_search_step_to_progress():
     assert [c[0] for c in calls] == list(range(1, len(r.search) + 1))
 
 
-@pytest.mark.parametrize("solver", ["auto", "HIGHS-IPM"])
+@pytest.mark.parametrize("solver", ["auto", "HIGHS-IPM", "CLARABEL"])
 def test_lp_evidence_in_the_json_and_nothing_else_on_stdout(counterexample_file, solver):
     """HiGHS prints a banner on the process's stdout when it starts: the JSON must stay clean."""
     import subprocess
@@ -139,6 +139,8 @@ def test_lp_evidence_in_the_json_and_nothing_else_on_stdout(counterexample_file,
     lp = s["lp"]
     assert set(lp) >= {"solver", "status", "fixed_states", "variables", "constraints", "objective",
                        "dual_objective", "duality_gap", "primal_residual", "dual_residual"}
-    assert lp["solver"] == ("CLARABEL" if solver == "auto" else solver) == s["solver"]
+    assert lp["solver"] == ("HIGHS-WARM" if solver == "auto" else solver) == s["solver"]
+    if lp["solver"] == "HIGHS-WARM":
+        assert lp["simplex_iterations"] >= 0 and lp["start_sweeps"] >= 0
     assert lp["duality_gap"] <= 1e-6 and lp["primal_residual"] <= 1e-6
     assert s["polish_changes"] >= 0 and s["lp_value_gap"] >= 0

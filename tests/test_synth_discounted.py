@@ -17,6 +17,7 @@ from ltlmdp.errors import ModelError, ParameterError, PolicyError, SolverError
 from ltlmdp.mdp import MDPBuilder
 from synth.discounted import (
     DEFAULT_TOL,
+    LP_START_SWEEPS,
     METHODS,
     STATUSES,
     bellman_residual,
@@ -171,7 +172,7 @@ def test_lp_with_another_installed_solver():
 def test_clarabel_accuracy_on_10k_states():
     m, w, gamma = _random_case(10_000, 11, 0.98, locality=5)
     ref = solve_discounted(m, w, gamma, method="pi")
-    r = solve_discounted(m, w, gamma, method="lp")
+    r = solve_discounted(m, w, gamma, method="lp", solver="CLARABEL")
     assert r.ok
     rel = np.max(np.abs(r.lp_values - ref.values)) / np.max(np.abs(ref.values))
     assert rel <= 1e-6
@@ -204,7 +205,8 @@ def test_lp_reports_its_optimality_evidence_and_the_pi_cross_check():
     m, w, gamma = _trap_case()
     r = solve_discounted(m, w, gamma, method="lp")
     rep = r.summary()["lp"]
-    assert rep["solver"] == "CLARABEL" and rep["status"] == "optimal"  # small: Clarabel
+    assert rep["solver"] == "HIGHS-WARM" and rep["status"] == "optimal"  # auto's choice
+    assert rep["simplex_iterations"] >= 0 and 0 <= rep["start_sweeps"] <= LP_START_SWEEPS
     assert rep["fixed_states"] == int((m.labels["a"] | m.labels["b"]).sum())
     assert rep["variables"] == m.n_states - rep["fixed_states"]
     assert rep["constraints"] == int((~(m.labels["a"] | m.labels["b"]))[m.choice_state].sum())
@@ -217,7 +219,8 @@ def test_lp_reports_its_optimality_evidence_and_the_pi_cross_check():
     np.testing.assert_allclose(r.values, ref.values, rtol=0, atol=1e-9 * _scale(w, gamma))
 
 
-@pytest.mark.parametrize("solver", ["HIGHS-IPM", "HIGHS-PDLP", "HIGHS-SIMPLEX"])
+@pytest.mark.parametrize("solver", ["HIGHS-IPM", "HIGHS-PDLP", "HIGHS-SIMPLEX", "HIGHS-WARM",
+                                    "CLARABEL"])
 def test_lp_with_each_highs_algorithm(solver):
     m, w, gamma = _random_case(120, 9, 0.95)
     ref = solve_discounted(m, w, gamma, method="pi")
@@ -227,20 +230,92 @@ def test_lp_with_each_highs_algorithm(solver):
     np.testing.assert_allclose(r.values, ref.values, rtol=0, atol=1e-9 * _scale(w, gamma))
 
 
+def _scc_case(seed):
+    """A random model of several strongly connected blocks in a chain (block k's choices
+    reach blocks k and k + 1 only), with rewards of both signs: the LP's values must be
+    the same whatever its solver and whatever the simplex starts from."""
+    rng = np.random.default_rng(seed)
+    blocks, size = 5, 40
+    b = MDPBuilder()
+    states = b.add_states(blocks * size)
+    for s in states:
+        k = s // size
+        for _ in range(int(rng.integers(1, 4))):
+            lo, hi = k * size, min((k + 2) * size, blocks * size)
+            succ = rng.choice(np.arange(lo, hi), size=3, replace=False)
+            p = rng.random(3) + 0.1
+            b.add_choice(s, "a", dict(zip(succ.tolist(), (p / p.sum()).tolist())))
+    w = np.where(rng.random(blocks * size) < 0.1, 500.0, 0.0) - 500.0 * (rng.random(blocks * size) < 0.05)
+    return b.build(), w, 0.98
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_warm_simplex_pivots_to_the_optimum_from_a_poor_start(monkeypatch, seed):
+    """Without value-iteration sweeps the dual simplex starts from the basis of the first
+    choice of every state, which is not optimal here: it must pivot, by itself, to the
+    optimum that Clarabel's LP and policy iteration find."""
+    import synth.discounted as d
+
+    m, w, gamma = _scc_case(seed)
+    scale = _scale(w, gamma)
+    ref = solve_discounted(m, w, gamma, method="pi")
+    first = evaluate_policy(m, w, gamma, m.row_starts[:-1].astype(np.int64))
+    assert np.max(ref.values - first) > 1e-3 * scale  # the start is far from optimal
+    clarabel = solve_discounted(m, w, gamma, method="lp", solver="CLARABEL")
+    monkeypatch.setattr(d, "LP_START_SWEEPS", 0)
+    r = solve_discounted(m, w, gamma, method="lp", solver="HIGHS-WARM")
+    rep = r.summary()["lp"]
+    assert rep["start_sweeps"] == 0 and rep["simplex_iterations"] > 0
+    assert rep["status"] == "optimal" and rep["duality_gap"] <= 1e-12
+    assert rep["primal_residual"] <= 1e-12 and rep["dual_residual"] <= 1e-9
+    # the simplex's own values (not the polished ones) against both references
+    np.testing.assert_allclose(r.lp_values, ref.values, rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(r.lp_values, clarabel.lp_values, rtol=0, atol=1e-6 * scale)
+    np.testing.assert_allclose(evaluate_policy(m, w, gamma, r.lp_policy), ref.values,
+                               rtol=0, atol=1e-9 * scale)
+
+
+def test_warm_simplex_iteration_limit_is_not_an_answer(monkeypatch):
+    import synth.discounted as d
+
+    m, w, gamma = _scc_case(1)
+    monkeypatch.setattr(d, "LP_START_SWEEPS", 0)
+    r = solve_discounted(m, w, gamma, method="lp", solver="HIGHS-WARM",
+                         solver_options={"simplex_iteration_limit": 1})
+    assert r.status == "max_iterations" and not r.ok and len(r.policy) == 0
+    with pytest.raises(ParameterError, match="HiGHS option"):
+        solve_discounted(m, w, gamma, method="lp", solver="HIGHS-WARM",
+                         solver_options={"no_such_option": 1})
+
+
 def test_auto_lp_solver_by_structure():
     from benchmarks.instances import random_labelled_mdp
     from ltlmdp.models.gridworld import gridworld
-    from synth.discounted import (LP_SOLVER_EXPANDER, LP_SOLVER_OTHER, LP_SOLVER_PLANAR,
-                                  _lp_structure_solver)
+    from synth.discounted import (LP_SOLVER_EXPANDER, LP_SOLVER_EXPANDER_SMALL,
+                                  LP_SOLVER_PLANAR, LP_SOLVER_WARM, _lp_structure_solver)
 
-    grid = gridworld(120)                                   # planar
-    assert _lp_structure_solver(grid, np.ones(grid.n_states, bool)) == LP_SOLVER_PLANAR
+    def choice(m, w, free):
+        return _lp_structure_solver(m, w, 0.98, free)
+
+    def traps(m):
+        return (np.where(m.labels["a"], 500.0, 0.0) - np.where(m.labels["b"], 500.0, 0.0),
+                ~(m.labels["a"] | m.labels["b"]))
+
+    # a grid with one rewarded corner: 100 sweeps leave most states unreached
+    grid = gridworld(120)
+    w = np.zeros(grid.n_states)
+    w[-1] = 500.0
+    assert choice(grid, w, np.ones(grid.n_states, bool))[0] == LP_SOLVER_PLANAR
+    # the same grid rewarded everywhere in a stripe: every state reached, the warm simplex
+    w = np.where(np.arange(grid.n_states) % 10 == 0, 500.0, 0.0)
+    name, start = choice(grid, w, np.ones(grid.n_states, bool))
+    assert name == LP_SOLVER_WARM and start is not None and len(start[0]) == grid.n_states
     big = random_labelled_mdp(45_000, rng=1)                # long-range random transitions
-    free = ~(big.labels["a"] | big.labels["b"])
-    assert _lp_structure_solver(big, free) == LP_SOLVER_EXPANDER
+    assert choice(big, *traps(big)) == (LP_SOLVER_EXPANDER, None)
     mid = random_labelled_mdp(8_000, rng=1)
-    free = ~(mid.labels["a"] | mid.labels["b"])
-    assert _lp_structure_solver(mid, free) == LP_SOLVER_OTHER
+    assert choice(mid, *traps(mid)) == (LP_SOLVER_EXPANDER_SMALL, None)
+    small = random_labelled_mdp(3_000, rng=1)               # its LU is cheap
+    assert choice(small, *traps(small))[0] == LP_SOLVER_WARM
 
 
 def _chain(n, gamma=0.98):
@@ -329,7 +404,8 @@ def test_vi_iteration_limit_is_reported():
 
 def test_lp_unfinished_solve_is_not_an_answer():
     m, w, gamma = _random_case(200, 1, 0.99)
-    r = solve_discounted(m, w, gamma, method="lp", solver_options={"max_iter": 1})
+    r = solve_discounted(m, w, gamma, method="lp", solver="CLARABEL",
+                         solver_options={"max_iter": 1})
     assert not r.ok
     assert r.status in {"max_iterations", "inaccurate", "solver_error"}
     assert len(r.policy) == 0  # nothing to use by mistake

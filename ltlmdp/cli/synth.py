@@ -63,10 +63,12 @@ def register(subparsers) -> None:
                    help="discounted solver: linear program (cvxpy), policy or value iteration "
                         "(default: pi)")
     p.add_argument("--solver", default="auto",
-                   help="LP solver for --method lp: auto (Clarabel, or HiGHS's PDLP on models with "
-                        "random long-range transitions, chosen by structure), CLARABEL, HIGHS, "
-                        "HIGHS-PDLP, HIGHS-IPM, HIGHS-SIMPLEX or any installed cvxpy solver "
-                        "(default: auto)")
+                   help="LP solver for --method lp: auto (by structure: Clarabel on planar-like "
+                        "models, HiGHS's PDLP or IPM on random long-range transitions, else "
+                        "HIGHS-WARM: HiGHS's dual simplex from the basis of the greedy policy of "
+                        "value-iteration sweeps), CLARABEL, "
+                        "HIGHS-WARM, HIGHS, HIGHS-PDLP, HIGHS-IPM, HIGHS-SIMPLEX or any installed "
+                        "cvxpy solver (default: auto)")
     p.add_argument("--gamma", type=finite_float, default=0.98,
                    help="discount factor of the first step, in (0, 1) (0.98)")
     p.add_argument("--w-good", type=finite_float, default=500.0, help="reward w_G > 0 on G states (500)")
