@@ -550,24 +550,31 @@ def _value_iteration(mdp: MDP, w: np.ndarray, gamma: float, eps: float, max_iter
 
 
 #: LP solvers chosen by ``solver="auto"`` (see :func:`_lp_structure_solver`), measured on
-#: the harness's products at gamma = 0.98 (LP solve only, 2 cores; "free" states are those
-#: the presolve leaves):
+#: the harness's products at gamma = 0.98 (LP only, 2 cores; "free" states are those the
+#: presolve leaves; "warm": :data:`LP_SOLVER_WARM`, its pivots in brackets):
 #:
-#: ========================== ====== ======== ========= ======= =======
-#: product                    free   Clarabel HiGHS IPM simplex PDLP
-#: ========================== ====== ======== ========= ======= =======
-#: grid 100x100               16,039 2.4 s    46 s      37 s    > 13 min
-#: random 10k                 9,496  103 s    2.4 s     62 s    1.1 s
-#: random 50k                 47,478 --       320 s     --      12 s
-#: coin4 (PRISM)              42,764 23 s     18 s      41 s    --
-#: mutual4 (PRISM)            30,016 25 s     13 s      1.5 s   5.5 s
-#: rabin3 (PRISM)             28,852 --       11 s      46 s    42 s
-#: phil-nofair4 (PRISM)       12,000 39 s     4.0 s     6.0 s   58 s
-#: ========================== ====== ======== ========= ======= =======
+#: ========================== ====== ======== ========= ======= ======== ==============
+#: product                    free   Clarabel HiGHS IPM simplex PDLP     warm
+#: ========================== ====== ======== ========= ======= ======== ==============
+#: grid 100x100               16,039 2.4 s    46 s      37 s    > 13 min 23 s (11,966)
+#: random 10k                 9,496  103 s    2.4 s     62 s    1.1 s    23 s (9)
+#: random 50k                 47,478 --       320 s     --      12 s     > 2 min
+#: coin4 (PRISM), pair 0      13,574 6.6 s    --        --      --       0.6 s (12)
+#: coin4 (PRISM), pair 1      28,246 32 s     --        --      --       0.4 s (56)
+#: mutual4 (PRISM)            27,600 25 s     13 s      1.5 s   5.5 s    0.5 s (0)
+#: rabin3 (PRISM)             27,766 --       11 s      46 s    42 s     0.3 s (0)
+#: phil-nofair4 (PRISM)       9,440  39 s     4.0 s     6.0 s   58 s     0.1 s (0)
+#: phil-nofair5 (PRISM)       93,344 > 24 GB  121 s*    > 5 min 101 s*   1.0-2.3 s (0)
+#: ========================== ====== ======== ========= ======= ======== ==============
 #:
-#: Clarabel's sparse LDL^T of the KKT system stays sparse on grid-like (planar) models
-#: only; on random long-range transitions every factorisation fills in, and HiGHS's
-#: first-order PDLP (matrix-vector products only) is the one that scales.
+#: (* whole process. The older columns were measured on earlier products of the same
+#: models; simplex is HiGHS's own start: on phil-nofair5 the dual simplex from the
+#: first-choice policy's basis took 62,738 pivots, 200 s.) Clarabel's sparse LDL^T of the KKT system stays sparse on
+#: grid-like (planar) models only; on random long-range transitions every factorisation
+#: fills in (the warm simplex's first basis LU too), and HiGHS's first-order PDLP
+#: (matrix-vector products only) is the one that scales. rabin3 goes to HiGHS's IPM under
+#: ``"auto"`` (its first-choice chain is one PI evaluates iteratively), although the warm
+#: simplex is faster there: the rule does not tell it from a random model.
 LP_SOLVER_PLANAR = "CLARABEL"
 LP_SOLVER_EXPANDER = "HIGHS-PDLP"
 LP_SOLVER_EXPANDER_SMALL = "HIGHS-IPM"
