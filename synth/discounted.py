@@ -621,6 +621,9 @@ class LPReport:
     start_sweeps : int or None
         :data:`LP_SOLVER_WARM` only: the value-iteration sweeps of the greedy policy whose
         basis the simplex started from.
+    fallback_from : str or None
+        ``"HIGHS-WARM"`` when ``"auto"`` took it first and HiGHS found its start dual
+        infeasible (which it is not in exact arithmetic), so that *solver* ran instead.
     """
 
     solver: str
@@ -636,6 +639,7 @@ class LPReport:
     seconds: float
     simplex_iterations: int | None = None
     start_sweeps: int | None = None
+    fallback_from: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {k: (float(v) if isinstance(v, float) else v) for k, v in self.__dict__.items()
@@ -689,6 +693,14 @@ def _lp_structure_solver(mdp: MDP, w: np.ndarray, gamma: float, free: np.ndarray
     start, sweeps, u0 = _lp_start(mdp, w, gamma)
     if np.count_nonzero(u0[idx] == 0.0) <= LP_WARM_MAX_UNREACHED * n:
         return LP_SOLVER_WARM, (start, sweeps)
+    return _lp_factorising_solver(mdp, free), None
+
+
+def _lp_factorising_solver(mdp: MDP, free: np.ndarray) -> str:
+    """Clarabel on planar-like models, HiGHS's interior point method otherwise (see
+    :func:`_lp_structure_solver`)."""
+    idx = np.flatnonzero(free)
+    n = len(idx)
     rows = np.flatnonzero(free[mdp.choice_state])
     to_free = np.full(mdp.n_states, -1, dtype=np.int64)
     to_free[idx] = np.arange(n)
@@ -696,8 +708,8 @@ def _lp_structure_solver(mdp: MDP, w: np.ndarray, gamma: float, free: np.ndarray
     graph = sp.csr_array((np.ones(g.nnz), (to_free[mdp.choice_state[rows]][g.row], g.col)),
                          shape=(n, n))
     if linalg.rcm_bandwidth(graph) <= linalg.PLANAR_BANDWIDTH_FACTOR * np.sqrt(n):
-        return LP_SOLVER_PLANAR, None
-    return LP_SOLVER_EXPANDER_SMALL, None
+        return LP_SOLVER_PLANAR
+    return LP_SOLVER_EXPANDER_SMALL
 
 
 def _lp_start(mdp: MDP, w: np.ndarray, gamma: float) -> tuple[np.ndarray, int, np.ndarray]:
@@ -784,12 +796,25 @@ def _lp_highs_warm(mdp: MDP, w: np.ndarray, gamma: float, a: sp.csr_array, rhs: 
         h.setOptionValue("solver", "simplex")
         h.setOptionValue("simplex_strategy", 1)  # dual simplex
         h.setOptionValue("presolve", "off")      # the basis is of the LP as given
-        for key, value in options.items():
-            if h.setOptionValue(str(key), value) != highspy.HighsStatus.kOk:
-                raise ParameterError(f"HiGHS option {key}={value!r} was not accepted")
+        for key in options:
+            if h.getOptionValue(str(key))[0] != highspy.HighsStatus.kOk:
+                raise ParameterError(f"HiGHS has no option {key!r}")
         h.passModel(lp)
         if h.setBasis(basis) != highspy.HighsStatus.kOk:
             raise SolverError(f"HiGHS rejected the starting basis of {LP_SOLVER_WARM}")
+        # no pivot first: the basis is dual feasible in exact arithmetic, and HiGHS must
+        # find it so (on largergrid-reach's product its factorisation of that basis gave
+        # duals of 1e218 and the process later died in the simplex)
+        limit = h.getOptionValue("simplex_iteration_limit")[1]
+        h.setOptionValue("simplex_iteration_limit", 0)
+        h.run()
+        if h.getInfo().num_dual_infeasibilities != 0:
+            return None, None, "solver_error", {"simplex_iterations": 0,
+                                                "start_sweeps": int(sweeps)}
+        h.setOptionValue("simplex_iteration_limit", limit)
+        for key, value in options.items():
+            if h.setOptionValue(str(key), value) != highspy.HighsStatus.kOk:
+                raise ParameterError(f"HiGHS option {key}={value!r} was not accepted")
         h.run()
     more = {"simplex_iterations": int(h.getInfo().simplex_iteration_count),
             "start_sweeps": int(sweeps)}
@@ -860,6 +885,7 @@ def _lp(mdp: MDP, w: np.ndarray, gamma: float, solver: str,
     fixed, fixed_values = lp_presolve(mdp, w, gamma)
     free = ~fixed
     first = None
+    more: dict[str, Any] = {}
     if name == "AUTO":
         name, first = (_lp_structure_solver(mdp, w, gamma, free) if free.any()
                        else (LP_SOLVER_WARM, None))
@@ -885,12 +911,18 @@ def _lp(mdp: MDP, w: np.ndarray, gamma: float, solver: str,
     if name == LP_SOLVER_WARM:
         x, y, status, iters = _lp_highs_warm(mdp, w, gamma, a, rhs, rows, f_idx,
                                              solver_options or {}, first)
-        if x is None:
+        if x is None and first is not None and iters["simplex_iterations"] == 0:
+            # "auto", and HiGHS did not take the start as dual feasible: factorise instead
+            more = {"fallback_from": LP_SOLVER_WARM}
+            name = _lp_factorising_solver(mdp, free)
+            logger.info("LP: HiGHS found the warm start dual infeasible; %s instead", name)
+        elif x is None:
             return None, status, LPReport(name, status, int(fixed.sum()), len(f_idx), len(rows),
                                           math.nan, math.nan, math.nan, math.nan, math.nan,
                                           time.perf_counter() - t0, **iters)
-        return _lp_finish(name, status, fixed, f_idx, rows, a, rhs, x, y, gamma, c, vals, t0,
-                          iters)
+        else:
+            return _lp_finish(name, status, fixed, f_idx, rows, a, rhs, x, y, gamma, c, vals,
+                              t0, iters)
     import cvxpy as cp
 
     u = cp.Variable(len(f_idx))
@@ -916,16 +948,16 @@ def _lp(mdp: MDP, w: np.ndarray, gamma: float, solver: str,
     if u.value is None:
         return None, status, LPReport(name, status, int(fixed.sum()), len(f_idx), len(rows),
                                       math.nan, math.nan, math.nan, math.nan, math.nan,
-                                      time.perf_counter() - t0)
+                                      time.perf_counter() - t0, **more)
     x = np.asarray(u.value, dtype=np.float64)
     y = cons[0].dual_value
     y = np.zeros(len(rows)) if y is None else np.asarray(y, dtype=np.float64).ravel()
-    return _lp_finish(name, status, fixed, f_idx, rows, a, rhs, x, y, gamma, c, vals, t0, {})
+    return _lp_finish(name, status, fixed, f_idx, rows, a, rhs, x, y, gamma, c, vals, t0, more)
 
 
 def _lp_finish(name: str, status: str, fixed: np.ndarray, f_idx: np.ndarray, rows: np.ndarray,
                a: sp.csr_array, rhs: np.ndarray, x: np.ndarray, y: np.ndarray, gamma: float,
-               c: float, vals: np.ndarray, t0: float, more: Mapping[str, int]
+               c: float, vals: np.ndarray, t0: float, more: Mapping[str, Any]
                ) -> tuple[np.ndarray, str, LPReport]:
     """The LP's own optimality evidence for the normalised solution *x* with duals *y*
     (:class:`LPReport`), and the values of every state (*vals*: the fixed ones already in)."""

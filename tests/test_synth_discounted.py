@@ -283,7 +283,7 @@ def test_warm_simplex_iteration_limit_is_not_an_answer(monkeypatch):
     r = solve_discounted(m, w, gamma, method="lp", solver="HIGHS-WARM",
                          solver_options={"simplex_iteration_limit": 1})
     assert r.status == "max_iterations" and not r.ok and len(r.policy) == 0
-    with pytest.raises(ParameterError, match="HiGHS option"):
+    with pytest.raises(ParameterError, match="HiGHS has no option"):
         solve_discounted(m, w, gamma, method="lp", solver="HIGHS-WARM",
                          solver_options={"no_such_option": 1})
 
@@ -448,3 +448,22 @@ def test_pi_on_a_consensus_product_stops_in_a_few_evaluations(shared_benchmarks)
         r = solve_discounted(prod.mdp, w, 0.98, method="pi")
         assert r.status == "optimal", pair
         assert r.iterations <= 10, (pair, r.iterations)
+
+
+def test_auto_falls_back_when_highs_finds_the_warm_start_dual_infeasible(monkeypatch):
+    """On largergrid-reach's product HiGHS factorised the (dual feasible) start basis into
+    duals of 1e218: "auto" must then solve the LP by factorisation and say so; the warm
+    solver named on its own gives no answer."""
+    import synth.discounted as d
+
+    m, w, gamma = _scc_case(2)
+    monkeypatch.setattr(d, "_lp_highs_warm", lambda *a, **k: (
+        None, None, "solver_error", {"simplex_iterations": 0, "start_sweeps": 7}))
+    ref = solve_discounted(m, w, gamma, method="pi")
+    r = solve_discounted(m, w, gamma, method="lp")
+    rep = r.summary()["lp"]
+    assert rep["fallback_from"] == "HIGHS-WARM" and rep["solver"] in ("CLARABEL", "HIGHS-IPM")
+    assert r.ok and "simplex_iterations" not in rep
+    np.testing.assert_allclose(r.lp_values, ref.values, rtol=0, atol=1e-6 * _scale(w, gamma))
+    r = solve_discounted(m, w, gamma, method="lp", solver="HIGHS-WARM")
+    assert not r.ok and r.status == "solver_error" and len(r.policy) == 0
