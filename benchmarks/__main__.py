@@ -143,6 +143,12 @@ def run(args: argparse.Namespace) -> int:
     if sys.stderr.isatty() and args.json:
         log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
     t_start = time.perf_counter()
+    # a peer that is not installed leaves its columns empty: say so, once, at the start
+    for peer, present, how in (("Storm", inst.have_stormpy(), "pip install stormpy==2.0.0"),
+                               ("pymdptoolbox", inst.have_mdptoolbox(), "pip install pymdptoolbox")):
+        if not present:
+            print(f"python -m benchmarks: {peer} is not installed ({how}); its columns stay empty",
+                  file=sys.stderr, flush=True)
     instances = inst.build_instances(out_dir / "instances", quick=args.quick, only=args.only, log=log)
     rows = []
     rounds = args.rounds or (1 if args.quick else 2)

@@ -174,15 +174,18 @@ def plot(rows: list[dict], path: Path, *, x: str = "product_states", y: str = "w
         return False
     fig, ax = plt.subplots(figsize=(6, 4))
     tools = sorted({r["tool"] for r in rows})
+    drawn = 0
     for t in tools:
         pts = sorted((r[x], r[y]) for r in rows if r["tool"] == t and r.get(x) and r.get(y) == r.get(y))
         if pts:
             ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", label=t)
+            drawn += 1
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel(x.replace("_", " "))
     ax.set_ylabel("whole-process wall time (s)")
-    ax.legend(fontsize=8)
+    if drawn:  # a run of no scaling instance (--only, --tools) draws an empty frame
+        ax.legend(fontsize=8)
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=120)

@@ -176,3 +176,16 @@ def test_props_mode_on_a_small_qcomp_instance(tmp_path, shared_benchmarks):
     again = subprocess.run([sys.executable, "-m", "benchmarks", "props-summary", str(out)],
                            cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert again.returncode == 0 and "| consensus.2 K=2: c2 |" in again.stdout
+
+
+def test_harness_says_when_a_peer_is_missing(tmp_path, monkeypatch, capsys):
+    from benchmarks import __main__ as harness
+    from benchmarks import instances
+
+    monkeypatch.setattr(instances, "have_mdptoolbox", lambda: False)
+    code = harness.main(["run", "--quick", "--only", "gridworld-5", "--tools", "ltlmdp check",
+                         "--out", str(tmp_path / "bench")])
+    err = capsys.readouterr().err
+    assert code == 0
+    assert "pymdptoolbox is not installed (pip install pymdptoolbox); its columns stay empty" in err
+    assert "Storm is not installed" not in err or not instances.have_stormpy()
