@@ -52,11 +52,25 @@ def _as_mask(mask: np.ndarray | None, n: int, default: bool = True) -> np.ndarra
 
 
 #: transitions per block where a full-length int64 temporary would be needed otherwise
-_BLOCK = 1 << 20
+_BLOCK = 1 << 16
 
 
 def _index_type(n: int, nnz: int):
     return np.int32 if max(n, nnz) < 2 ** 31 - 1 else np.int64
+
+
+def _segment_counts(mask: np.ndarray, starts: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Into *out* (length ``len(starts) - 1``): the marked entries of the boolean *mask*
+    in each segment ``starts[k]:starts[k + 1]`` (*starts* non-decreasing, ending at
+    ``len(mask)``), counted in *out*'s dtype (no int64 copy per segment)."""
+    out[:] = 0
+    if len(mask):
+        # reduceat gives an empty segment its next element and cannot start at the very
+        # end: the segments from the last one with an entry on stay 0
+        last = int(np.searchsorted(starts, len(mask), side="left"))
+        np.add.reduceat(mask, starts[:last], dtype=out.dtype, out=out[:last])
+        out[:last][starts[1:last + 1] == starts[:last]] = 0
+    return out
 
 
 def _forward(mdp: MDP, keep: np.ndarray | None = None, *, int8: bool = False,
@@ -83,17 +97,20 @@ def _forward(mdp: MDP, keep: np.ndarray | None = None, *, int8: bool = False,
     if keep is None and extra is None:
         indptr, indices = t_start.astype(it), mdp.succ.astype(it)
     else:
-        # kept transitions per state, then the extra edge
-        # (reduceat over keep with one False appended: a state without transitions may
-        # start at its very end)
-        per_state = np.diff(t_start) if keep is None else np.add.reduceat(
-            np.append(keep, False), t_start[:-1], dtype=np.int64) * (np.diff(t_start) > 0)
-        if extra is not None:
-            per_state = per_state + extra
+        # kept transitions per state (in the index type: no int64 copy per state),
+        # then the extra edge
         indptr = np.zeros(size + 1, dtype=it)
-        np.cumsum(per_state, out=indptr[1:n + 1])
+        per_state = indptr[1:n + 1]
+        if keep is None:
+            np.subtract(t_start[1:], t_start[:-1], out=per_state, casting="unsafe")
+        else:
+            _segment_counts(keep, t_start, per_state)
+        if extra is not None:
+            per_state += extra
+        np.cumsum(per_state, out=per_state)
         if extra is not None:
             indptr[n + 1] = indptr[n]
+        del t_start, per_state
         kept = np.empty(n_kept, dtype=it)  # the kept successors, copied block by block
         pos = 0
         for a in range(0, len(mdp.succ), _BLOCK):
@@ -110,8 +127,10 @@ def _forward(mdp: MDP, keep: np.ndarray | None = None, *, int8: bool = False,
             slot = np.ones(n_kept + n_extra, dtype=bool)
             slot[indptr[1:n + 1][extra] - 1] = False
             indices[slot] = kept
-            indices[~slot] = n
-            del kept, slot
+            del kept
+            np.logical_not(slot, out=slot)
+            indices[slot] = n
+            del slot
     data = np.ones(len(indices), dtype=np.int8) if int8 else unit_weights(len(indices))
     return sp.csr_array((data, indices, indptr), shape=(size, size))
 
@@ -175,20 +194,46 @@ def _choice_any(mdp: MDP, trans: np.ndarray) -> np.ndarray:
     each choice's contiguous row; no per-transition choice index)."""
     if mdp.n_choices == 0:
         return np.zeros(0, dtype=bool)
-    out = np.logical_or.reduceat(trans, mdp.indptr[:-1])
-    lens = np.diff(mdp.indptr)
-    if not lens.all():  # reduceat gives an empty row its next element
-        out &= lens > 0
+    if len(trans) == 0:
+        return np.zeros(mdp.n_choices, dtype=bool)
+    # (as in _forward: the choices from the last one with a transition on stay False)
+    last = int(np.searchsorted(mdp.indptr, len(trans), side="left"))
+    out = np.zeros(mdp.n_choices, dtype=bool)
+    np.logical_or.reduceat(trans, mdp.indptr[:last], out=out[:last])
+    out[:last][mdp.indptr[1:last + 1] == mdp.indptr[:last]] = False
     return out
+
+
+def _spread(mask: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """The boolean *mask* (one entry per segment) repeated over its segment
+    ``starts[k]:starts[k + 1]`` (*starts* non-decreasing, from 0).
+
+    Marks where the value changes and takes a running sum in int8 (1 byte per
+    entry), instead of :func:`numpy.repeat` and its int64 copy of the segment lengths.
+    """
+    mask = np.asarray(mask, dtype=bool)
+    step = np.zeros(int(starts[-1]) + 1, dtype=np.int8)
+    change = np.flatnonzero(mask[1:] != mask[:-1]) + 1   # segments whose value differs from the previous
+    if len(mask) and mask[0]:
+        change = np.concatenate(([0], change))
+    # +1 where a True run begins, -1 where a False run begins; empty segments may share
+    # a start, so the changes are added (their sum is the value of the last of them)
+    np.add.at(step, starts[change], np.where(mask[change], 1, -1).astype(np.int8))
+    out = np.cumsum(step[:-1], dtype=np.int8)
+    return out.view(bool)
 
 
 def _by_transition(mdp: MDP, per_choice: np.ndarray) -> np.ndarray:
     """*per_choice* repeated for each transition of the choice."""
+    if np.asarray(per_choice).dtype == bool:
+        return _spread(per_choice, mdp.indptr)
     return np.repeat(per_choice, np.diff(mdp.indptr))
 
 
 def _by_transition_of_state(mdp: MDP, per_state: np.ndarray) -> np.ndarray:
     """*per_state* repeated for each transition of the state (its choices' rows are contiguous)."""
+    if np.asarray(per_state).dtype == bool:
+        return _spread(per_state, mdp.indptr[mdp.row_starts])
     return np.repeat(per_state, np.diff(mdp.indptr[mdp.row_starts]))
 
 
@@ -470,27 +515,35 @@ def _prob1e_from(mdp: MDP, target: np.ndarray, u: np.ndarray) -> np.ndarray:
 
 def _submodel(mdp: MDP, states: np.ndarray, choices: np.ndarray) -> tuple[MDP, np.ndarray]:
     """The MDP on *states* (a mask) with the *choices* (a mask; each must stay inside
-    *states*), renumbered; returns it and the kept state ids. Labels and names are not
-    kept: it serves graph searches only. A kept state without a kept choice gets none
-    (its row group is empty), which the searches treat as a dead end."""
+    *states*), renumbered; returns it and the kept state ids. Labels, names and
+    probabilities are not kept (every probability reads 1: each kept transition has
+    positive probability in *mdp*): it serves graph searches only. A kept state without
+    a kept choice gets none (its row group is empty), which the searches treat as a
+    dead end. Indices are int32 when they fit, and nothing is built per transition of
+    *mdp* but one boolean mask."""
     keep = np.flatnonzero(states)
-    new_id = np.full(mdp.n_states, -1, dtype=np.int64)
-    new_id[keep] = np.arange(len(keep))
-    ch = np.flatnonzero(choices & states[mdp.choice_state])
-    counts = np.bincount(new_id[mdp.choice_state[ch]], minlength=len(keep))
-    row_starts = np.zeros(len(keep) + 1, dtype=np.int64)
-    np.cumsum(counts, out=row_starts[1:])
-    lens = np.diff(mdp.indptr)[ch]
-    indptr = np.zeros(len(ch) + 1, dtype=np.int64)
-    np.cumsum(lens, out=indptr[1:])
-    from ltlmdp.util import concat_ranges
-
-    t = concat_ranges(mdp.indptr[ch], lens)
-    succ = new_id[mdp.succ[t]]
-    prob = mdp.prob[t]
-    del t
-    sub = MDP(row_starts=row_starts, indptr=indptr, succ=succ, prob=prob,
-              choice_action=np.zeros(len(ch), dtype=np.int32), action_names=("a",),
+    ch_mask = np.asarray(choices, dtype=bool) & states[mdp.choice_state]
+    trans = _by_transition(mdp, ch_mask)
+    n_sub, n_ch, n_tr = len(keep), int(np.count_nonzero(ch_mask)), int(np.count_nonzero(trans))
+    it = _index_type(n_sub + 1, max(n_ch, n_tr) + 1)
+    new_id = np.full(mdp.n_states, -1, dtype=it)
+    new_id[keep] = np.arange(n_sub, dtype=it)
+    row_starts = np.zeros(n_sub + 1, dtype=it)  # kept choices per kept state, summed
+    per_state = _segment_counts(ch_mask, mdp.row_starts, np.empty(mdp.n_states, dtype=it))
+    np.cumsum(per_state[keep], out=row_starts[1:])
+    del per_state
+    indptr = np.zeros(n_ch + 1, dtype=it)  # transitions per kept choice, summed
+    per_choice = _segment_counts(trans, mdp.indptr, np.empty(mdp.n_choices, dtype=it))
+    np.cumsum(per_choice[ch_mask], out=indptr[1:])
+    del per_choice
+    succ = np.empty(n_tr, dtype=it)  # the kept successors, renumbered block by block
+    pos = 0
+    for a in range(0, len(mdp.succ), _BLOCK):
+        part = new_id[mdp.succ[a:a + _BLOCK][trans[a:a + _BLOCK]]]
+        succ[pos:pos + len(part)] = part
+        pos += len(part)
+    sub = MDP(row_starts=row_starts, indptr=indptr, succ=succ, prob=unit_weights(n_tr),
+              choice_action=np.zeros(n_ch, dtype=np.int32), action_names=("a",),
               labels={}, initial=0)
     return sub, keep
 

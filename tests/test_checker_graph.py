@@ -236,3 +236,86 @@ def test_prob1e_on_compacted_submodels_matches_the_plain_fixpoint(monkeypatch):
     keep[::2] = True
     sub, ids = _submodel(m, keep, choices_inside(m, keep))
     assert np.array_equal(ids, np.flatnonzero(keep)) and sub.n_states == len(ids)
+
+
+def _ragged_model(rng, n: int):
+    """Arrays of an MDP (graph only) with states without choices and choices without
+    transitions, also at the very end: the edge cases of the segment reductions."""
+    from ltlmdp.mdp import MDP
+
+    rows = np.concatenate(([0], np.cumsum(rng.integers(0, 3, n))))
+    lens = rng.integers(0, 3, rows[-1])
+    if len(lens) and rng.random() < 0.5:
+        lens[-1] = 0
+    indptr = np.concatenate(([0], np.cumsum(lens)))
+    succ = rng.integers(0, n, indptr[-1])
+    return MDP(row_starts=rows, indptr=indptr, succ=succ, prob=np.ones(len(succ)),
+               choice_action=np.zeros(rows[-1], dtype=np.int32), action_names=("a",),
+               labels={}, initial=0)
+
+
+def test_segment_helpers_match_their_plain_definitions():
+    """The per-transition masks, segment counts and segment ORs built without int64
+    temporaries equal np.repeat / a plain loop, with empty segments anywhere."""
+    from checker.graph import _by_transition, _by_transition_of_state, _choice_any, \
+        _segment_counts, _spread
+
+    rng = np.random.default_rng(11)
+    for _ in range(400):
+        m = _ragged_model(rng, int(rng.integers(1, 9)))
+        per_choice = rng.random(m.n_choices) < rng.random()
+        per_state = rng.random(m.n_states) < rng.random()
+        trans = rng.random(m.n_transitions) < 0.5
+        lens = np.diff(m.indptr)
+        assert np.array_equal(_by_transition(m, per_choice), np.repeat(per_choice, lens))
+        t_start = m.indptr[m.row_starts]
+        assert np.array_equal(_by_transition_of_state(m, per_state),
+                              np.repeat(per_state, np.diff(t_start)))
+        assert np.array_equal(_spread(per_choice, m.indptr), np.repeat(per_choice, lens))
+        want_any = [bool(trans[m.indptr[c]:m.indptr[c + 1]].any()) for c in range(m.n_choices)]
+        assert _choice_any(m, trans).tolist() == want_any
+        got = _segment_counts(trans, m.indptr, np.empty(m.n_choices, dtype=np.int32))
+        assert got.dtype == np.int32
+        assert got.tolist() == [int(trans[m.indptr[c]:m.indptr[c + 1]].sum())
+                                for c in range(m.n_choices)]
+
+
+@pytest.mark.parametrize("block", [None, 3])
+def test_forward_graph_and_submodel_match_a_plain_construction(monkeypatch, block):
+    """The state graph of the kept transitions (plus the extra node) and the compacted
+    sub-model have exactly the edges of a per-transition loop, also when the successors
+    are copied in blocks that split states and choices."""
+    import checker.graph as graph
+
+    if block is not None:
+        monkeypatch.setattr(graph, "_BLOCK", block)
+    rng = np.random.default_rng(12)
+    for _ in range(150):
+        m = _ragged_model(rng, int(rng.integers(1, 9)))
+        n = m.n_states
+        keep = rng.random(m.n_transitions) < 0.6
+        extra = rng.random(n) < 0.4
+        src = np.repeat(np.arange(n), np.diff(m.indptr[m.row_starts]))
+        for k in (None, keep):
+            for x in (None, extra):
+                g = graph._forward(m, k, int8=True, extra=x)
+                want = [[] for _ in range(n + (x is not None))]
+                for t in range(m.n_transitions):
+                    if k is None or k[t]:
+                        want[src[t]].append(int(m.succ[t]))
+                if x is not None:
+                    for s in np.flatnonzero(x):
+                        want[s].append(n)
+                got = [g.indices[g.indptr[i]:g.indptr[i + 1]].tolist() for i in range(g.shape[0])]
+                assert got == want
+        states = rng.random(n) < 0.6
+        ok = graph.choices_inside(m, states, rng.random(m.n_choices) < 0.7)
+        sub, ids = graph._submodel(m, states, ok)
+        assert ids.tolist() == np.flatnonzero(states).tolist()
+        new = {int(s): i for i, s in enumerate(ids)}
+        want_rows = [[[new[int(t)] for t in m.successors(c)[0]] for c in range(m.row_starts[s],
+                      m.row_starts[s + 1]) if ok[c]] for s in ids]
+        got_rows = [[sub.successors(c)[0].tolist() for c in range(sub.row_starts[i],
+                     sub.row_starts[i + 1])] for i in range(sub.n_states)]
+        assert got_rows == want_rows and sub.succ.dtype == np.int32
+        assert np.all(sub.prob > 0)
