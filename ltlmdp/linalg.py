@@ -8,7 +8,8 @@ long-range edges its fill-in explodes (a 19k-state random chain: 28 s and
 10^7 factor entries, against 0.02 s for BiCGSTAB). :func:`choose_method`
 decides from the bandwidth after reverse Cuthill-McKee ordering (the LU goes
 block by block, :class:`BlockLU`, when the matrix falls apart into small strongly
-connected components), and
+connected components, and is one triangular substitution,
+:class:`TriangularSolver`, whatever the method, when the matrix has no cycle), and
 :func:`solve` falls back to the LU whenever the iterative answer does not meet
 its residual test. Callers that need soundness certify the answer themselves
 (e.g. :func:`absorbing_bounds`).
@@ -79,13 +80,15 @@ def _direct(a, b: np.ndarray) -> np.ndarray:
     return _direct_lu(a, b)[0]
 
 
-def _direct_lu(a, b: np.ndarray):
+def _direct_lu(a, b: np.ndarray, lu=None):
     """Sparse LU solve with one step of iterative refinement; returns ``(x, lu)``.
 
-    The LU is block by block (:class:`BlockLU`) when the matrix falls apart into
-    strongly connected components that are small against it, else one SuperLU.
+    The LU is :func:`_factor`'s (or *lu*, already made of *a*): a triangular solve
+    when the matrix has no cycle, block by block (:class:`BlockLU`) when it falls
+    apart into strongly connected components that are small against it, else one
+    SuperLU.
     """
-    lu = _factor(a)
+    lu = _factor(a) if lu is None else lu
     x = lu.solve(b)
     return x + lu.solve(b - a @ x), lu
 
@@ -99,10 +102,14 @@ BLOCK_SIZE = 50_000
 
 
 def _factor(a):
-    """A :class:`BlockLU` of *a* when its components are small, else SuperLU's LU."""
+    """A :class:`TriangularSolver` of *a* when it has no cycle, a :class:`BlockLU` when its
+    components are small, else SuperLU's LU."""
     import scipy.sparse.linalg as spla  # loaded when first needed (start-up)
 
     n = a.shape[0]
+    tri = _triangular(a)
+    if tri is not None:
+        return tri
     if n >= BLOCK_MIN_STATES:
         _release_freed()   # (the last factors, freed by now)
         blocks = _block_order(a)
@@ -134,6 +141,85 @@ def _release_freed() -> None:
 
 
 _TRIM = None
+
+
+#: from this many unknowns on, a matrix without cycles is solved as a triangular system
+TRIANGULAR_MIN_STATES = DIRECT_MIN_STATES
+
+
+def _triangular_ok() -> bool:
+    """Whether scipy's ``spsolve_triangular`` runs in compiled code (SuperLU's ``gstrs``,
+    scipy 1.14 on; before, a Python loop over the rows)."""
+    import scipy
+
+    try:
+        major, minor = (int(p) for p in scipy.__version__.split(".")[:2])
+    except ValueError:
+        return False
+    return (major, minor) >= (1, 14)
+
+
+def _triangular(a) -> "TriangularSolver | None":
+    """A :class:`TriangularSolver` of *a* when its graph has no cycle (every strongly
+    connected component is a single unknown) and its diagonal has no zero, else None.
+
+    Policy evaluation on nearly deterministic products meets such chains (csma.4-2:
+    447,525 unknowns, all components single): the system is triangular in a
+    topological order and one substitution solves it, with no fill and no iteration.
+    """
+    from scipy.sparse import csgraph
+
+    n = a.shape[0]
+    if n < TRIANGULAR_MIN_STATES or not _triangular_ok():
+        return None
+    pattern = sp.csr_array(a)
+    n_comp, lab = csgraph.connected_components(pattern, directed=True, connection="strong")
+    if n_comp != n or np.any(pattern.diagonal() == 0):
+        return None
+    # scipy numbers the components so that an edge i -> j has lab[i] > lab[j] (sinks
+    # first): in the order of the labels the matrix is lower triangular (checked, not
+    # assumed)
+    rows = np.repeat(np.arange(n, dtype=lab.dtype), np.diff(pattern.indptr))
+    if np.any(lab[rows] < lab[pattern.indices]):
+        return None
+    del rows
+    return TriangularSolver(pattern, np.argsort(lab, kind="stable"))
+
+
+class TriangularSolver:
+    """Forward substitution for a square matrix that is lower triangular once its unknowns
+    are put in *order*; ``solve(b)`` is all the callers use of SuperLU's factor object.
+
+    It keeps one permuted copy of the matrix (no factor, no workspace), its rows divided
+    by their diagonal entries and the diagonal set to exactly 1, so that scipy's solve
+    neither scales nor copies it (``overwrite_A``: what it may change, the diagonal
+    and the order of the entries, is already as it would make it).
+    """
+
+    def __init__(self, a, order: np.ndarray) -> None:
+        self.shape = a.shape
+        self.order = order
+        rank = np.empty_like(order)
+        rank[order] = np.arange(len(order), dtype=order.dtype)
+        lower = sp.csr_array(a)[order]                  # (a copy) rows in order ...
+        lower.indices = rank[lower.indices].astype(lower.indices.dtype)  # ... columns too
+        lower.has_sorted_indices = False
+        lower.sort_indices()
+        self._inv_diag = 1.0 / lower.diagonal()
+        lower.data *= np.repeat(self._inv_diag, np.diff(lower.indptr))
+        lower.setdiag(1.0)   # (exactly; the entries are there, so in place)
+        self._lower = lower.tocsc()   # (scipy's CSR path would zero the diagonal in place)
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """``a^{-1} b``."""
+        import scipy.sparse.linalg as spla
+
+        b = np.asarray(b, dtype=np.float64)
+        y = spla.spsolve_triangular(self._lower, b[self.order] * self._inv_diag, lower=True,
+                                    unit_diagonal=True, overwrite_A=True)
+        out = np.empty_like(y)
+        out[self.order] = y
+        return out
 
 
 def _block_order(a) -> tuple[np.ndarray, np.ndarray] | None:
@@ -264,6 +350,9 @@ def _solve(a, b, method, x0, rtol, atol, inner_rtol, timings):
     if len(b) == 0:
         return np.zeros(0), "direct", None
     method = choose_method(a, method)
+    tri = _triangular(a) if method == "iterative" else None
+    if tri is not None:
+        method = "direct"   # no cycle: one substitution, no fill, no iteration
     if method == "iterative":
         # rounding in the residual itself grows about like sqrt(n)
         target = atol if atol is not None else (
@@ -277,7 +366,7 @@ def _solve(a, b, method, x0, rtol, atol, inner_rtol, timings):
         log.info("BiCGSTAB stalled (residual %.3g > %.3g); falling back to the sparse LU",
                  res, target)
     t0 = time.perf_counter()
-    x, lu = _direct_lu(a, b)
+    x, lu = _direct_lu(a, b, tri)
     if timings is not None:
         timings["direct"] = timings.get("direct", 0.0) + time.perf_counter() - t0
     return x, "direct", lu

@@ -236,3 +236,76 @@ def test_large_factorizations_hand_freed_heap_back(monkeypatch):
         monkeypatch.setattr(linalg, "_TRIM", None)        # the real one (glibc) loads and runs
         linalg._release_freed()
         assert linalg._TRIM is False or callable(linalg._TRIM)
+
+
+def test_acyclic_systems_are_solved_by_substitution(monkeypatch):
+    """No cycle but self-loops (components of one state): a triangular solve, whatever
+    the method asked for, with the LU's answer and a componentwise error bound."""
+    import scipy.sparse.linalg as spla
+
+    rng = np.random.default_rng(6)
+    n = 2 * linalg.TRIANGULAR_MIN_STATES
+    p, b = _forward_chain(n, rng, cycle=1)
+    assert p.diagonal().min() > 0                 # self-loops, which stay allowed
+    a = sp.identity(n, format="csr") - p
+    if not linalg._triangular_ok():
+        assert linalg._triangular(a) is None      # old scipy: the former paths
+        return
+    tri = linalg._factor(a)
+    assert isinstance(tri, linalg.TriangularSolver)
+    x_ref = spla.splu(sp.csc_matrix(a)).solve(b)
+    kept = tri._lower.copy()
+    np.testing.assert_allclose(tri.solve(b), x_ref, rtol=0, atol=1e-13)
+    np.testing.assert_array_equal(tri.solve(b), tri.solve(b))
+    assert (tri._lower != kept).nnz == 0        # the solves leave the stored matrix alone
+    for method in ("iterative", "direct", "auto"):
+        x, used = linalg.solve(a, b, method=method)
+        assert used == "direct"
+        assert np.max(np.abs(b - a @ x)) <= 1e-15
+        np.testing.assert_allclose(x, x_ref, rtol=0, atol=1e-13)
+    x2, err, used = linalg.solve_with_error(a, b, method="iterative")
+    assert used == "direct" and np.all(np.abs(x2 - x_ref) <= err + 1e-16) and np.max(err) < 1e-12
+    # one cycle, a zero on the diagonal, or too few unknowns: not triangular
+    c = p.tocoo()
+    i, j = next((r, k) for r, k in zip(c.row, c.col) if r != k)
+    back = sp.csr_matrix(([0.05], ([j], [i])), shape=(n, n))     # j -> i -> j
+    assert linalg._triangular(a - back) is None
+    zero_diag = sp.csr_matrix(a, copy=True)
+    zero_diag[3, 3] = 0.0
+    assert linalg._triangular(zero_diag) is None
+    small = linalg.TRIANGULAR_MIN_STATES - 1
+    assert linalg._triangular(a[:small, :small]) is None
+
+
+def test_checker_on_an_acyclic_model_matches_the_former_paths(monkeypatch):
+    """Pmax and its bounds on an acyclic MDP (each maybe state: two choices forward, one
+    to a sink of value 0) are those of BiCGSTAB / the LU with the triangular path off."""
+    from checker.maxprob import max_reachability
+    from ltlmdp.mdp import MDPBuilder
+
+    n = 3 * linalg.TRIANGULAR_MIN_STATES
+    rng = np.random.default_rng(7)
+    bld = MDPBuilder()
+    bld.add_states(n + 2)
+    goal, sink = n, n + 1
+    for s in range(n):
+        j1, j2 = (min(s + 1 + int(rng.integers(0, 500, 1)[0]), goal) for _ in range(2))
+        q = float(rng.random()) * 0.1
+        bld.add_choice(s, "a", {j1: 0.9, sink: 0.1})
+        bld.add_choice(s, "b", {j2: 0.95 - q, sink: 0.05 + q} if j2 != j1 else {j2: 0.8, sink: 0.2})
+    bld.add_choice(goal, "x", {goal: 1.0})
+    bld.add_choice(sink, "x", {sink: 1.0})
+    mdp = bld.build()
+    target = np.zeros(n + 2, dtype=bool)
+    target[goal] = True
+    calls = []
+    real = linalg._triangular
+    monkeypatch.setattr(linalg, "_triangular", lambda a: calls.append(a.shape) or real(a))
+    fast = max_reachability(mdp, target)
+    assert calls and calls[0][0] == n                 # the evaluations went through it
+    monkeypatch.setattr(linalg, "_triangular", lambda a: None)
+    slow = max_reachability(mdp, target)
+    assert fast.delta <= 1e-9 and slow.delta <= 1e-9
+    np.testing.assert_allclose(fast.values, slow.values, rtol=0, atol=2e-9)
+    assert np.all(fast.lower <= slow.upper) and np.all(slow.lower <= fast.upper)
+    assert 0 < fast.values[0] < 1
