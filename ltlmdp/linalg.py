@@ -107,12 +107,13 @@ def _factor(a):
     import scipy.sparse.linalg as spla  # loaded when first needed (start-up)
 
     n = a.shape[0]
-    tri = _triangular(a)
+    comps = _topological_components(a) if n >= min(TRIANGULAR_MIN_STATES, BLOCK_MIN_STATES) else None
+    tri = _triangular(a, comps)
     if tri is not None:
         return tri
     if n >= BLOCK_MIN_STATES:
         _release_freed()   # (the last factors, freed by now)
-        blocks = _block_order(a)
+        blocks = _block_order(a, comps)
         lu = BlockLU(a, *blocks) if blocks is not None else spla.splu(sp.csc_matrix(a))
         _release_freed()
         return lu
@@ -159,30 +160,38 @@ def _triangular_ok() -> bool:
     return (major, minor) >= (1, 14)
 
 
-def _triangular(a) -> "TriangularSolver | None":
+def _topological_components(a) -> tuple[sp.csr_array, int, np.ndarray | None]:
+    """``(pattern, n_comp, lab)``: *a* as CSR, the number of its strongly connected
+    components and their labels, numbered so that an entry ``a[i, j]`` between two
+    components has ``lab[i] > lab[j]`` (sinks first, as scipy numbers them; checked,
+    not assumed: ``lab`` is None when that order does not hold)."""
+    from scipy.sparse import csgraph
+
+    n = a.shape[0]
+    pattern = sp.csr_array(a)
+    n_comp, lab = csgraph.connected_components(pattern, directed=True, connection="strong")
+    rows = np.repeat(np.arange(n, dtype=lab.dtype), np.diff(pattern.indptr))
+    if np.any(lab[rows] < lab[pattern.indices]):
+        return pattern, n_comp, None
+    return pattern, n_comp, lab
+
+
+def _triangular(a, comps=None) -> "TriangularSolver | None":
     """A :class:`TriangularSolver` of *a* when its graph has no cycle (every strongly
-    connected component is a single unknown) and its diagonal has no zero, else None.
+    connected component is a single unknown) and its diagonal has no zero, else None;
+    *comps* is :func:`_topological_components` of *a* when the caller has it.
 
     Policy evaluation on nearly deterministic products meets such chains (csma.4-2:
     447,525 unknowns, all components single): the system is triangular in a
     topological order and one substitution solves it, with no fill and no iteration.
     """
-    from scipy.sparse import csgraph
-
     n = a.shape[0]
     if n < TRIANGULAR_MIN_STATES or not _triangular_ok():
         return None
-    pattern = sp.csr_array(a)
-    n_comp, lab = csgraph.connected_components(pattern, directed=True, connection="strong")
-    if n_comp != n or np.any(pattern.diagonal() == 0):
+    pattern, n_comp, lab = _topological_components(a) if comps is None else comps
+    # in the order of the labels the matrix is lower triangular
+    if n_comp != n or lab is None or np.any(pattern.diagonal() == 0):
         return None
-    # scipy numbers the components so that an edge i -> j has lab[i] > lab[j] (sinks
-    # first): in the order of the labels the matrix is lower triangular (checked, not
-    # assumed)
-    rows = np.repeat(np.arange(n, dtype=lab.dtype), np.diff(pattern.indptr))
-    if np.any(lab[rows] < lab[pattern.indices]):
-        return None
-    del rows
     return TriangularSolver(pattern, np.argsort(lab, kind="stable"))
 
 
@@ -222,28 +231,19 @@ class TriangularSolver:
         return out
 
 
-def _block_order(a) -> tuple[np.ndarray, np.ndarray] | None:
-    """``(order, cuts)`` for :class:`BlockLU`, or None when *a* is (nearly) one component.
+def _block_order(a, comps=None) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(order, cuts)`` for :class:`BlockLU`, or None when *a* is (nearly) one component;
+    *comps* is :func:`_topological_components` of *a* when the caller has it.
 
     ``order`` lists the unknowns so that every entry ``a[i, j]`` of two different
     strongly connected components has ``j`` after ``i`` (a block upper-triangular
     permutation); ``cuts`` splits it into blocks of whole components of about
     :data:`BLOCK_SIZE` unknowns.
     """
-    from scipy.sparse import csgraph
-
     n = a.shape[0]
-    pattern = sp.csr_array(a)
-    n_comp, lab = csgraph.connected_components(pattern, directed=True, connection="strong")
-    if n_comp < 2 or np.bincount(lab).max() > BLOCK_MAX_SCC_SHARE * n:
+    _, n_comp, lab = _topological_components(a) if comps is None else comps
+    if n_comp < 2 or lab is None or np.bincount(lab).max() > BLOCK_MAX_SCC_SHARE * n:
         return None
-    # scipy numbers the components so that an edge i -> j between two of them has
-    # lab[i] > lab[j] (sinks first); that is checked, not assumed
-    rows = np.repeat(np.arange(n, dtype=lab.dtype), np.diff(pattern.indptr))
-    li, lj = lab[rows], lab[pattern.indices]
-    if np.any(li < lj):
-        return None
-    del rows, li, lj
     order = np.argsort(-lab, kind="stable")
     sizes = np.bincount(lab)[::-1]          # component sizes along *order*
     starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))

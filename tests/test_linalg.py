@@ -300,10 +300,10 @@ def test_checker_on_an_acyclic_model_matches_the_former_paths(monkeypatch):
     target[goal] = True
     calls = []
     real = linalg._triangular
-    monkeypatch.setattr(linalg, "_triangular", lambda a: calls.append(a.shape) or real(a))
+    monkeypatch.setattr(linalg, "_triangular", lambda a, *comps: calls.append(a.shape) or real(a, *comps))
     fast = max_reachability(mdp, target)
     assert calls and calls[0][0] == n                 # the evaluations went through it
-    monkeypatch.setattr(linalg, "_triangular", lambda a: None)
+    monkeypatch.setattr(linalg, "_triangular", lambda a, *comps: None)
     slow = max_reachability(mdp, target)
     assert fast.delta <= 1e-9 and slow.delta <= 1e-9
     np.testing.assert_allclose(fast.values, slow.values, rtol=0, atol=2e-9)
