@@ -59,18 +59,25 @@ def _index_type(n: int, nnz: int):
     return np.int32 if max(n, nnz) < 2 ** 31 - 1 else np.int64
 
 
-def _segment_counts(mask: np.ndarray, starts: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """Into *out* (length ``len(starts) - 1``): the marked entries of the boolean *mask*
-    in each segment ``starts[k]:starts[k + 1]`` (*starts* non-decreasing, ending at
-    ``len(mask)``), counted in *out*'s dtype (no int64 copy per segment)."""
+def _segment_reduce(op: np.ufunc, values: np.ndarray, starts: np.ndarray, out: np.ndarray
+                    ) -> np.ndarray:
+    """Into *out* (length ``len(starts) - 1``): ``op`` over each segment
+    ``starts[k]:starts[k + 1]`` of *values* (*starts* non-decreasing, ending at
+    ``len(values)``), in *out*'s dtype; an empty segment gets 0 (False)."""
     out[:] = 0
-    if len(mask):
+    if len(values):
         # reduceat gives an empty segment its next element and cannot start at the very
         # end: the segments from the last one with an entry on stay 0
-        last = int(np.searchsorted(starts, len(mask), side="left"))
-        np.add.reduceat(mask, starts[:last], dtype=out.dtype, out=out[:last])
+        last = int(np.searchsorted(starts, len(values), side="left"))
+        op.reduceat(values, starts[:last], dtype=out.dtype, out=out[:last])
         out[:last][starts[1:last + 1] == starts[:last]] = 0
     return out
+
+
+def _segment_counts(mask: np.ndarray, starts: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Into *out*: the marked entries of the boolean *mask* in each segment (see
+    :func:`_segment_reduce`), counted in *out*'s dtype (no int64 copy per segment)."""
+    return _segment_reduce(np.add, mask, starts, out)
 
 
 def _forward(mdp: MDP, keep: np.ndarray | None = None, *, int8: bool = False,
@@ -192,16 +199,7 @@ def choices_inside(mdp: MDP, states: np.ndarray, choices: np.ndarray | None = No
 def _choice_any(mdp: MDP, trans: np.ndarray) -> np.ndarray:
     """Per choice: whether any of its transitions is marked in *trans* (a segment OR over
     each choice's contiguous row; no per-transition choice index)."""
-    if mdp.n_choices == 0:
-        return np.zeros(0, dtype=bool)
-    if len(trans) == 0:
-        return np.zeros(mdp.n_choices, dtype=bool)
-    # (as in _forward: the choices from the last one with a transition on stay False)
-    last = int(np.searchsorted(mdp.indptr, len(trans), side="left"))
-    out = np.zeros(mdp.n_choices, dtype=bool)
-    np.logical_or.reduceat(trans, mdp.indptr[:last], out=out[:last])
-    out[:last][mdp.indptr[1:last + 1] == mdp.indptr[:last]] = False
-    return out
+    return _segment_reduce(np.logical_or, trans, mdp.indptr, np.zeros(mdp.n_choices, dtype=bool))
 
 
 def _spread(mask: np.ndarray, starts: np.ndarray) -> np.ndarray:
