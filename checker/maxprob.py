@@ -164,61 +164,74 @@ def _closer_choice(mdp: MDP, dist: np.ndarray, allowed: np.ndarray) -> np.ndarra
     return group_argmin(best, mdp.choice_state, mdp.n_states, allowed & (best < far))
 
 
-def _closer_choice_of(mdp: MDP, dist: np.ndarray, mch: np.ndarray, grp: np.ndarray, k: int
-                      ) -> np.ndarray:
-    """:func:`_closer_choice` among the choices *mch* only (``grp`` their owners' local ids,
-    contiguous, ``0..k-1``): per owner, the position in *mch* of its choice whose nearest
-    successor has the smallest distance (ties: the first), -1 if none has one. The
-    selection runs over *mch*, not over every choice of the model."""
-    far = np.iinfo(np.int32).max
-    d32 = np.where(dist >= 0, dist, far).astype(np.int32)
-    best = np.minimum.reduceat(d32[mdp.succ], mdp.indptr[:-1])[mch] if len(mdp.succ) else (
-        np.zeros(len(mch), dtype=np.int32))
-    del d32
-    return group_argmin(best, grp, k, best < far)
-
-
 def _maybe_system(mdp: MDP, maybe: np.ndarray, p1: np.ndarray, mch: np.ndarray,
-                  m_idx: np.ndarray) -> tuple[np.ndarray, sp.csr_array]:
-    """``(b, P)`` of the choices *mch* of the maybe states: ``b[c]`` the probability of
-    moving into *p1*, ``P[c, m_idx[t]]`` that of moving to maybe state ``t``.
+                  m_idx: np.ndarray, dist: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, sp.csr_array, np.ndarray | None]:
+    """``(b, P, near)`` of the choices *mch* of the maybe states: ``b[c]`` the probability
+    of moving into *p1*, ``P[c, m_idx[t]]`` that of moving to maybe state ``t``, and with
+    *dist* (a distance per state, -1: unreachable) ``near[c]`` the smallest distance of
+    choice c's successors (int32, the int32 maximum where none has one).
 
-    Built straight from the model's arrays, in blocks of maybe-state choices (no
-    intermediate row slice of the model's matrix, and no temporary as long as all
-    transitions when the maybe states are few).
+    Built straight from the model's arrays, in blocks of about :data:`_BLOCK` transitions
+    of maybe-state choices: no temporary as long as all transitions or all choices of the
+    model (no row slice of the model's matrix either).
     """
-    lens = np.diff(mdp.indptr)[mch]
-    b = np.empty(len(mch))
-    counts = np.empty(len(mch), dtype=np.int64)
-    parts_i, parts_d = [], []
+    indptr = mdp.indptr
+    lens = indptr[mch + 1] - indptr[mch]
+    n_m = len(mch)
+    b = np.empty(n_m)
     it = np.int32 if max(len(m_idx), mdp.n_transitions) < 2 ** 31 - 1 else np.int64
+    far = np.iinfo(np.int32).max   # (distances are below the number of states)
+    if dist is not None:
+        d32 = np.where(dist >= 0, dist, far).astype(np.int32)
+        near = np.empty(n_m, dtype=np.int32)
+    else:
+        d32 = near = None
     # blocks of about _BLOCK transitions
-    cut = np.searchsorted(np.cumsum(lens), np.arange(_BLOCK, int(lens.sum()) + _BLOCK, _BLOCK))
+    ends = np.cumsum(lens)
+    total = int(ends[-1]) if n_m else 0
+    cut = np.searchsorted(ends, np.arange(_BLOCK, total + _BLOCK, _BLOCK))
+    del ends
+    # the entries in place, at most one per transition (the pages of the unused tail
+    # are never touched, so they take no memory)
+    indices = np.empty(total, dtype=it)
+    data = np.empty(total)
+    ptr = np.zeros(n_m + 1, dtype=it)
+    pos = 0
     lo = 0
-    for hi in np.unique(np.append(np.minimum(cut + 1, len(mch)), len(mch))).tolist():
+    for hi in np.unique(np.append(np.minimum(cut + 1, n_m), n_m)).tolist():
         if hi <= lo:
             continue
-        t = concat_ranges(mdp.indptr[mch[lo:hi]], lens[lo:hi])
         seg = np.zeros(hi - lo + 1, dtype=np.int64)
         np.cumsum(lens[lo:hi], out=seg[1:])
+        t = concat_ranges(indptr[mch[lo:hi]], lens[lo:hi])
         t_succ = mdp.succ[t]
         t_prob = mdp.prob[t]
-        into1 = p1[t_succ]
-        b[lo:hi] = np.add.reduceat(np.where(into1, t_prob, 0.0), seg[:-1]) if len(t) else 0.0
-        keep = maybe[t_succ]
-        counts[lo:hi] = np.add.reduceat(keep, seg[:-1], dtype=np.int64) if len(t) else 0
-        parts_i.append(m_idx[t_succ[keep]].astype(it))
-        parts_d.append(t_prob[keep])
+        del t
+        starts = seg[:-1]
+        if len(t_succ):
+            b[lo:hi] = np.add.reduceat(np.where(p1[t_succ], t_prob, 0.0), starts)
+            keep = maybe[t_succ]
+            ptr[lo + 1:hi + 1] = np.cumsum(np.add.reduceat(keep, starts, dtype=np.int64)) + pos
+            if d32 is not None:
+                near[lo:hi] = np.minimum.reduceat(d32[t_succ], starts)
+            cnt = int(ptr[hi]) - pos
+            indices[pos:pos + cnt] = m_idx[t_succ[keep]]
+            data[pos:pos + cnt] = t_prob[keep]
+            pos += cnt
+        else:
+            b[lo:hi] = 0.0
+            ptr[lo + 1:hi + 1] = pos
+            if near is not None:
+                near[lo:hi] = far
         lo = hi
-    indptr = np.zeros(len(mch) + 1, dtype=np.int64)
-    np.cumsum(counts, out=indptr[1:])
-    indices = np.concatenate(parts_i) if parts_i else np.zeros(0, dtype=it)
-    data = np.concatenate(parts_d) if parts_d else np.zeros(0)
-    return b, sp.csr_array((data, indices, indptr.astype(it)), shape=(len(mch), int(maybe.sum())))
+    del lens, d32
+    indices, data = indices[:pos], data[:pos]
+    return b, sp.csr_array((data, indices, ptr), shape=(n_m, int(maybe.sum()))), near
 
 
 #: transitions per block of :func:`_maybe_system`
-_BLOCK = 1 << 20
+_BLOCK = 1 << 18
 
 
 def _solve(a: sp.csc_array, b: np.ndarray, method: str = "auto",
@@ -284,17 +297,29 @@ def max_reachability_from(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.n
     iterations = 0
     delta = 0.0
     if maybe.any():
-        m_idx = np.full(n, -1, dtype=np.int64)
         ms = np.flatnonzero(maybe)
         k = len(ms)
-        m_idx[ms] = np.arange(k)
-        mch = np.flatnonzero(maybe[cs])  # choices of maybe states
-        b_all, p_all = _maybe_system(mdp, maybe, p1, mch, m_idx)  # (len(mch), k)
+        # (indices in int32 when they fit: these live through the whole iteration)
+        it = np.int32 if max(n, mdp.n_choices) < 2 ** 31 - 1 else np.int64
+        m_idx = np.full(n, -1, dtype=it)
+        m_idx[ms] = np.arange(k, dtype=it)
+        mch = np.flatnonzero(maybe[cs]).astype(it)  # choices of maybe states
+        # (len(mch), k), and the distance to prob1 of each choice's nearest successor
+        # (the distance to prob1 over the maybe states' own transitions: a path from a
+        # maybe state to prob1 meets only maybe states before it, since the others
+        # cannot reach prob1)
+        in_maybe = np.zeros(mdp.n_choices, dtype=bool)
+        in_maybe[mch] = True
+        dist = attractor_distance(mdp, p1, choices=in_maybe, restrict=maybe | p1)
+        del in_maybe
+        b_all, p_all, near = _maybe_system(mdp, maybe, p1, mch, m_idx, dist)
+        del dist
         grp = m_idx[cs[mch]]
-        starts = np.searchsorted(grp, np.arange(k))  # choices of maybe states are contiguous per state
-        # initial proper policy: move closer to prob1 in the graph
-        # (position in mch of each maybe state's choice; every maybe state reaches p1)
-        cur = _closer_choice_of(mdp, attractor_distance(mdp, p1), mch, grp, k)
+        starts = np.searchsorted(grp, np.arange(k, dtype=it))  # contiguous per state
+        # initial proper policy: move closer to prob1 in the graph (position in mch of
+        # each maybe state's choice; every maybe state reaches p1); ties: the first
+        cur = group_argmin(near, grp, k, near < np.iinfo(np.int32).max)
+        del near
         v = np.zeros(k)
         method = linalg.choose_method(p_all[cur][:, :])  # by the structure of the first policy
         # rows for the iteration's products (a CSR matvec gathers; a CSC one scatters), columns
@@ -311,6 +336,7 @@ def max_reachability_from(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.n
             if not improve.any() or iterations >= _MAX_PI_ITERATIONS:
                 break
             cur = np.where(improve, best, cur)
+            del q, best, improve, a   # (not alive during the next factorization)
         cur2, v2 = cur, v
         if want_policy:
             # final choice: among optimal choices, one closer to prob1 along optimal choices

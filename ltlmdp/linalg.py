@@ -99,11 +99,15 @@ BLOCK_MIN_STATES = 20_000
 BLOCK_MAX_SCC_SHARE = 0.5
 #: unknowns per block of a :class:`BlockLU` (whole components; a larger one is a block alone)
 BLOCK_SIZE = 50_000
+#: a matrix whose strongly connected components all have at most this many unknowns is
+#: factored whole in topological order (:class:`TopologicalLU`) instead of block by block
+TOPOLOGICAL_MAX_COMPONENT = 1_000
 
 
 def _factor(a):
-    """A :class:`TriangularSolver` of *a* when it has no cycle, a :class:`BlockLU` when its
-    components are small, else SuperLU's LU."""
+    """A :class:`TriangularSolver` of *a* when it has no cycle, a :class:`TopologicalLU`
+    when its components are all small, a :class:`BlockLU` when they are small against
+    it, else SuperLU's LU."""
     import scipy.sparse.linalg as spla  # loaded when first needed (start-up)
 
     n = a.shape[0]
@@ -113,8 +117,13 @@ def _factor(a):
         return tri
     if n >= BLOCK_MIN_STATES:
         _release_freed()   # (the last factors, freed by now)
-        blocks = _block_order(a, comps)
-        lu = BlockLU(a, *blocks) if blocks is not None else spla.splu(sp.csc_matrix(a))
+        topo = _topological_order(comps)
+        if topo is not None:
+            del comps   # (its copy of the matrix is not needed by the factorization)
+            lu = TopologicalLU(a, topo)
+        else:
+            blocks = _block_order(a, comps)
+            lu = BlockLU(a, *blocks) if blocks is not None else spla.splu(sp.csc_matrix(a))
         _release_freed()
         return lu
     return spla.splu(sp.csc_matrix(a))
@@ -251,6 +260,62 @@ def _block_order(a, comps=None) -> tuple[np.ndarray, np.ndarray] | None:
     first = np.concatenate(([True], starts[1:] // BLOCK_SIZE > starts[:-1] // BLOCK_SIZE))
     cuts = np.append(starts[first], n)
     return order, cuts
+
+
+def _topological_order(comps) -> np.ndarray | None:
+    """The unknowns in topological order of their components (entries between two
+    components above the diagonal) when there are several components and none has more
+    than :data:`TOPOLOGICAL_MAX_COMPONENT` unknowns, else None; *comps* is
+    :func:`_topological_components` of the matrix."""
+    if comps is None:
+        return None
+    _, n_comp, lab = comps
+    if n_comp < 2 or lab is None or np.bincount(lab).max() > TOPOLOGICAL_MAX_COMPONENT:
+        return None
+    return np.argsort(-lab, kind="stable")
+
+
+class TopologicalLU:
+    """One LU of a matrix whose strongly connected components are all small, with its
+    unknowns in topological order of the components (*order*).
+
+    In that order the matrix is block upper triangular, one diagonal block per
+    component. SuperLU factors it in that very order (no column reordering) with
+    diagonal pivots (partial pivoting only where a diagonal entry is zero), so L stays
+    inside the diagonal blocks, and U's fill between components stays in the rows of
+    a component that already has an entry in that column. With a panel of one column and
+    no relaxed supernodes its working memory is a few vectors of the matrix's size,
+    not the dense panels of the default settings: on consensus.6's maybe-state chain
+    (385k unknowns, 67k components, the largest 384) peak memory 49 MB and 0.10 s,
+    against 163 MB for one SuperLU with its defaults and 110 MB / 0.39 s block by block
+    (:class:`BlockLU`). The policy matrices ``I - P`` of reachability and of discounted
+    values are nonsingular M-matrices, whose LU needs no pivoting. ``solve(b)`` is all
+    the callers use of SuperLU's factor object.
+    """
+
+    def __init__(self, a, order: np.ndarray) -> None:
+        import scipy.sparse.linalg as spla
+
+        self.shape = a.shape
+        self.order = order
+        # a[order][:, order] as CSC: the columns gathered (one copy), the rows renamed
+        ap = sp.csc_matrix(a)[:, order]
+        rank = np.empty_like(order)
+        rank[order] = np.arange(len(order), dtype=order.dtype)
+        ap.indices = rank[ap.indices].astype(ap.indices.dtype)
+        del rank
+        ap.has_sorted_indices = False
+        ap.sort_indices()
+        self._lu = spla.splu(ap, permc_spec="NATURAL", diag_pivot_thresh=0.0, relax=1,
+                             panel_size=1, options={"SymmetricMode": True})
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """``a^{-1} b``."""
+        b = np.asarray(b, dtype=np.float64)
+        y = self._lu.solve(b[self.order])
+        out = np.empty_like(y)
+        out[self.order] = y
+        return out
 
 
 class BlockLU:

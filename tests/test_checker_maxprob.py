@@ -193,7 +193,8 @@ def test_accepting_ecs_of_pair_without_inf_masks():
 def test_maybe_system_in_small_blocks_is_the_one_built_at_once(monkeypatch, seed):
     """The maybe-state system is assembled in blocks of transitions; blocks of 1, 5 and 40
     transitions (ends of blocks inside choices, blocks with no maybe successor) give the same
-    b and P, entry by entry, as one block, and the same reachability values."""
+    b and P, entry by entry, as one block, and the same reachability values; the nearest
+    successor's distance per choice is the minimum over its transitions, computed plainly."""
     import checker.maxprob as mp
 
     rng = np.random.default_rng(seed)
@@ -205,13 +206,19 @@ def test_maybe_system_in_small_blocks_is_the_one_built_at_once(monkeypatch, seed
     m_idx = np.full(m.n_states, -1, dtype=np.int64)
     m_idx[ms] = np.arange(len(ms))
     mch = np.flatnonzero(maybe[m.choice_state])
-    b0, p0 = mp._maybe_system(m, maybe, p1, mch, m_idx)
+    dist = rng.integers(-1, 6, size=m.n_states)          # -1: unreachable
+    far = np.iinfo(np.int32).max
+    plain = [min((int(dist[t]) if dist[t] >= 0 else far
+                  for t in m.succ[m.indptr[c]:m.indptr[c + 1]]), default=far) for c in mch]
+    b0, p0, near0 = mp._maybe_system(m, maybe, p1, mch, m_idx, dist)
+    assert near0.tolist() == plain
+    assert mp._maybe_system(m, maybe, p1, mch, m_idx)[2] is None
     want = mp.max_reachability(m, target).values
     assert p0.nnz > 0
     for block in (1, 5, 40):
         monkeypatch.setattr(mp, "_BLOCK", block)
-        b, p = mp._maybe_system(m, maybe, p1, mch, m_idx)
-        assert np.array_equal(b, b0)
+        b, p, near = mp._maybe_system(m, maybe, p1, mch, m_idx, dist)
+        assert np.array_equal(b, b0) and np.array_equal(near, near0)
         assert np.array_equal(p.indptr, p0.indptr)
         assert np.array_equal(p.indices, p0.indices) and np.array_equal(p.data, p0.data)
         assert np.array_equal(mp.max_reachability(m, target).values, want)

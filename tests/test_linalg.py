@@ -181,6 +181,7 @@ def test_block_lu_matches_one_lu_and_keeps_the_error_bound(monkeypatch):
 
     monkeypatch.setattr(linalg, "BLOCK_MIN_STATES", 100)
     monkeypatch.setattr(linalg, "BLOCK_SIZE", 300)
+    monkeypatch.setattr(linalg, "TOPOLOGICAL_MAX_COMPONENT", 4)   # components of 5: blocks
     rng = np.random.default_rng(3)
     p, b = _forward_chain(2000, rng)
     a = sp.identity(2000, format="csc") - p
@@ -197,6 +198,60 @@ def test_block_lu_matches_one_lu_and_keeps_the_error_bound(monkeypatch):
     # one big component: one SuperLU as before
     q, c = random_transient(2000, rng)
     assert not isinstance(linalg._factor(sp.identity(2000, format="csc") - q), linalg.BlockLU)
+
+
+@pytest.mark.parametrize("cycle", [2, 5, 40])
+def test_topological_lu_matches_one_lu_and_fills_only_inside_components(monkeypatch, cycle):
+    """Small components: one LU in topological order without reordering or pivoting, the
+    same answer as SuperLU with its defaults, and no factor entry between two components
+    (the diagonal blocks hold all the fill)."""
+    import scipy.sparse.linalg as spla
+    from scipy.sparse import csgraph
+
+    monkeypatch.setattr(linalg, "BLOCK_MIN_STATES", 100)
+    rng = np.random.default_rng(7 + cycle)
+    n = 3000
+    p, b = _forward_chain(n, rng, cycle=cycle)
+    a = sp.identity(n, format="csc") - p
+    lu = linalg._factor(a)
+    assert isinstance(lu, linalg.TopologicalLU)
+    x_ref = spla.splu(sp.csc_matrix(a)).solve(b)
+    np.testing.assert_allclose(lu.solve(b), x_ref, rtol=0, atol=1e-13)
+    x, used = linalg.solve(a, b, method="direct")
+    assert used == "direct" and np.max(np.abs(b - a @ x)) <= 1e-15
+    x2, err, _ = linalg.solve_with_error(a, b, method="direct")
+    assert np.all(np.abs(x2 - x_ref) <= err + 1e-16) and np.max(err) < 1e-12
+    # L lies inside the diagonal blocks; an entry of U between two components (i in C,
+    # column j) sits in a column where the matrix has an entry of a row of C already
+    _, lab = csgraph.connected_components(a, directed=True, connection="strong")
+    comp = lab[lu.order]                      # component of each permuted unknown
+    sl = lu._lu
+    assert np.array_equal(sl.perm_c, np.arange(n)) and np.array_equal(sl.perm_r, np.arange(n))
+    low = sl.L.tocoo()
+    assert np.all(comp[low.row] == comp[low.col])
+    up = sl.U.tocoo()
+    ap = sp.csr_matrix(a)[lu.order][:, lu.order].tocoo()
+    between = comp[up.row] != comp[up.col]
+    assert between.any()
+    have = set(zip(comp[ap.row].tolist(), ap.col.tolist()))
+    assert all((c, j) in have for c, j in zip(comp[up.row[between]].tolist(),
+                                               up.col[between].tolist()))
+    assert sl.L.nnz + sl.U.nnz <= a.nnz + n + sum(int(c) ** 2 for c in np.bincount(lab))
+
+
+def test_topological_lu_needs_small_components(monkeypatch):
+    """A component above the size limit, or one component alone: not the topological LU."""
+    monkeypatch.setattr(linalg, "BLOCK_MIN_STATES", 100)
+    rng = np.random.default_rng(8)
+    p, _ = _forward_chain(2000, rng, cycle=5)
+    a = sp.identity(2000, format="csc") - p
+    monkeypatch.setattr(linalg, "TOPOLOGICAL_MAX_COMPONENT", 5)
+    assert isinstance(linalg._factor(a), linalg.TopologicalLU)
+    monkeypatch.setattr(linalg, "TOPOLOGICAL_MAX_COMPONENT", 4)
+    assert isinstance(linalg._factor(a), linalg.BlockLU)
+    q, _ = random_transient(2000, rng)
+    assert not isinstance(linalg._factor(sp.identity(2000, format="csc") - q),
+                          (linalg.TopologicalLU, linalg.BlockLU))
 
 
 def test_block_order_is_topological(monkeypatch):
