@@ -23,7 +23,9 @@ Product states are numbered in breadth-first discovery order, so the initial
 state is 0 (the order within a layer differs between the two methods), except
 when the product is isomorphic to the model (each model state in exactly one
 reachable pair, the initial states first): it then keeps the model's numbering
-and shares the model's arrays (:func:`_same_shape`). A model
+and shares the model's arrays (:func:`_same_shape`). With one initial state that
+case is recognised first from a breadth-first tree of the model alone
+(:func:`_tree_shape`), without either search of the pairs. A model
 with several initial states gives a product with several (its first ``k``
 states, in the model's order); the search starts from all of them.
 """
@@ -219,6 +221,81 @@ def _reachable_full(model: MDP, delta: np.ndarray, letters: np.ndarray, s0: np.n
     return keys, indices, order
 
 
+#: :func:`_tree_shape` is tried for automata of at most this many states
+TREE_SHAPE_MAX_AUT = 16
+#: transitions checked per block by :func:`_tree_shape`
+TREE_SHAPE_BLOCK = 1 << 16
+
+
+def _tree_shape(model: MDP, delta: np.ndarray, letters: np.ndarray, q0: int
+                ) -> np.ndarray | None:
+    """``q(s)`` for every model state when the product is isomorphic to the model (one
+    initial state, state 0), found without the pair graph; None when it is not (or
+    this test does not apply).
+
+    A breadth-first tree of the model from state 0 gives every state one path from
+    the initial state; along it the automaton is deterministic, so the tree fixes one
+    automaton state per model state, ``q(t) = delta[q(parent(t)), L(t)]``. These
+    compositions are resolved by pointer jumping (each round composes every state's
+    map with its ancestor's and halves the distance to the root: about log2(depth)
+    rounds of numpy gathers, no loop over states or layers). The product is then the
+    model itself exactly when every state is in the tree and every transition
+    ``s -> t`` agrees, ``delta[q(s), L(t)] == q(t)``: the pairs ``(s, q(s))`` then hold
+    the initial pair and are closed under successors, and each model state occurs in
+    one of them. Memory: a few arrays per state (the full pair graph takes
+    ``n_aut`` indices per transition).
+    """
+    from scipy.sparse import csgraph, csr_array
+
+    n = model.n_states
+    nq = delta.shape[0]
+    if n == 0 or nq > TREE_SHAPE_MAX_AUT or len(model.initial_states) != 1 or model.initial != 0:
+        return None
+    succ = model.succ
+    it = np.int32 if max(n, len(succ)) < 2 ** 31 - 1 else np.int64
+    t_start = model.indptr[model.row_starts]            # each state's first transition
+    g = csr_array((unit_weights(len(succ)), succ.astype(it, copy=False),
+                   t_start.astype(it, copy=False)), shape=(n, n))
+    order, parent = csgraph.breadth_first_order(g, 0, directed=True, return_predecessors=True)
+    del g, order
+    if np.count_nonzero(parent >= 0) != n - 1:         # a state the model cannot reach
+        return None
+    # q(t) = m[x, t] when q(up[t]) = x: at first the automaton's move on entering t
+    # (up: the parent), then composed with the ancestors' maps until up is the root,
+    # whose map is constant
+    up = parent.astype(it, copy=False)
+    up[0] = 0
+    m = np.ascontiguousarray(delta.astype(np.int8)[:, letters])   # (nq, n)
+    m[:, 0] = q0
+    ft = np.int32 if nq * n < 2 ** 31 - 1 else np.int64
+    column = np.arange(n, dtype=ft)
+    while np.any(up):
+        # new m[x, t] = m[m[x, up[t]], t], gathered from m's flat array
+        new = np.empty_like(m)
+        for x in range(nq):
+            at = m[x][up].astype(ft)
+            at *= n
+            at += column
+            np.take(m.ravel(), at, out=new[x])
+        m = new
+        up = up[up]
+    q = m[0].astype(np.int64)
+    del m, up, column
+    # every transition s -> t must agree with q, block by block of states
+    lo = 0
+    t_end = t_start[1:]
+    while lo < n:
+        hi = int(np.searchsorted(t_end, t_start[lo] + TREE_SHAPE_BLOCK, side="right"))
+        hi = max(hi, lo + 1)
+        a, b = int(t_start[lo]), int(t_start[hi])
+        src_q = np.repeat(q[lo:hi], np.diff(t_start[lo:hi + 1]))
+        tgt = succ[a:b]
+        if not np.array_equal(delta[src_q, letters[tgt]], q[tgt]):
+            return None
+        lo = hi
+    return q
+
+
 def _node_ids(order: np.ndarray, size: int) -> np.ndarray:
     """The product state of each pair graph node (``-1``: unreachable), from the reachable
     nodes *order* of :func:`_reachable_full`."""
@@ -280,6 +357,10 @@ def build_product(model: MDP, automaton: RabinAutomaton, *, limit: int = DEFAULT
 
     s0 = np.asarray(model.initial_states, dtype=np.int64)   # the first is model.initial
     q0 = delta[automaton.initial, letters[s0]].astype(np.int64)
+    if model.n_states <= limit:
+        p_q = _tree_shape(model, delta, letters, int(q0[0]))
+        if p_q is not None:   # the model itself (every state once): no search of the pairs
+            return _same_shape(model, automaton, p_q)
     if method == "full":
         keys, g_indices, order = _reachable_full(model, delta, letters, s0, q0)
         if len(keys) > limit:

@@ -220,3 +220,96 @@ def test_full_and_bfs_products_agree_with_several_initial_states(initial):
     pa = sorted(zip(a.state_mdp.tolist(), a.state_aut.tolist()))
     assert pa == sorted(zip(b.state_mdp.tolist(), b.state_aut.tolist()))
     assert a.mdp.n_transitions == b.mdp.n_transitions and a.n_states == b.n_states
+
+
+def _pair_graph_shape(m, aut):
+    """The automaton state per model state by the full pair graph (None: not isomorphic)."""
+    from ltlmdp import product as P
+
+    letters = state_letters(m, aut.aps)
+    s0 = np.asarray(m.initial_states, dtype=np.int64)
+    q0 = aut.delta[aut.initial, letters[s0]].astype(np.int64)
+    keys, _, _ = P._reachable_full(m, aut.delta, letters, s0, q0)
+    return P._shape_states(m, aut.n_states, keys), letters, int(q0[0])
+
+
+def _absorbing_goal_chain(rng, n, p_back):
+    """A chain 0 -> 1 -> ... -> n-1 with random jumps back; the last state is an absorbing
+    goal labelled 'a' (so ``F a`` gives a product isomorphic to the model), plus a few
+    random 'b' labels."""
+    from ltlmdp.mdp import MDPBuilder
+
+    b = MDPBuilder()
+    b.add_states(n)
+    b.declare_label("a")
+    b.declare_label("b")
+    b.label(n - 1, "a")
+    for s in rng.choice(n, size=n // 3, replace=False).tolist():
+        b.label(s, "b")
+    for s in range(n - 1):
+        back = int(rng.integers(0, s + 1))
+        row = {s + 1: 1.0 - p_back, back: p_back} if back != s + 1 else {s + 1: 1.0}
+        b.add_choice(s, "x", row)
+    b.add_choice(n - 1, "x", {n - 1: 1.0})
+    return b.build()
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_tree_shape_agrees_with_the_pair_graph(seed):
+    """The breadth-first-tree test of isomorphism (pointer jumping, then every transition
+    checked) gives the pair graph's answer: the same automaton state per model state when
+    the product is the model, None when it is not (random models and automata, mostly
+    not isomorphic; chains to an absorbing goal under F a, isomorphic, deep enough for
+    many rounds of pointer jumping)."""
+    from ltlmdp import product as P
+    from ltlmdp.automata.translate import translate
+
+    rng = np.random.default_rng(seed)
+    cases = []
+    for nq in (1, 2, 3):
+        m = random_mdp(rng, int(rng.integers(2, 30)))
+        cases.append((m, random_automaton(rng, nq)))
+    n = int(rng.integers(50, 3000))
+    cases.append((_absorbing_goal_chain(rng, n, 0.0 if seed % 3 == 0 else 0.3), translate("F a")))
+    cases.append((_absorbing_goal_chain(rng, n, 0.3), translate("F b")))
+    cases.append((_absorbing_goal_chain(rng, n, 0.3), translate("G !b")))
+    isomorphic = 0
+    for m, aut in cases:
+        want, letters, q0 = _pair_graph_shape(m, aut)
+        if m.initial != 0 or len(m.initial_states) != 1:
+            assert P._tree_shape(m, aut.delta, letters, q0) is None
+            continue
+        got = P._tree_shape(m, aut.delta, letters, q0)
+        if want is None:
+            assert got is None
+        else:
+            isomorphic += 1
+            assert got is not None and np.array_equal(got, want)
+            prod = build_product(m, aut)
+            assert prod.mdp.succ is m.succ and np.array_equal(prod.state_aut, want)
+    assert isomorphic >= 1   # (the chain under F a at least)
+
+
+def test_tree_shape_checks_transitions_block_by_block(monkeypatch):
+    """A disagreement on the very last transition, checked in blocks of 7 transitions,
+    is still found (the product is then not taken for the model)."""
+    from ltlmdp import product as P
+    from ltlmdp.automata.translate import translate
+    from ltlmdp.mdp import MDPBuilder
+
+    monkeypatch.setattr(P, "TREE_SHAPE_BLOCK", 7)
+    n = 60
+    b = MDPBuilder()
+    b.add_states(n)
+    b.declare_label("a")
+    b.label(n - 1, "a")
+    for s in range(n - 1):
+        b.add_choice(s, "x", {s + 1: 1.0})
+    b.add_choice(n - 1, "x", {0: 1.0})       # back from the goal: (0, q_after_a) too
+    m = b.build()
+    aut = translate("F a")
+    want, letters, q0 = _pair_graph_shape(m, aut)
+    assert want is None
+    assert P._tree_shape(m, aut.delta, letters, q0) is None
+    prod = build_product(m, aut)
+    assert prod.n_states == 2 * n - 1 and prod.mdp.succ is not m.succ
