@@ -372,3 +372,42 @@ def test_program_expressions_for_property_files():
     with pytest.raises(PrismError, match="unknown identifier 'y'") as err:
         p.expression("y = 1", source="props.pctl")
     assert err.value.source == "props.pctl" and err.value.column == 1
+
+
+def test_built_without_rewards_the_model_is_the_same_but_for_them(tmp_path):
+    """``rewards=False`` (what ``check --ltl`` asks for) leaves the reward structures out,
+    and a reward that PRISM could not evaluate is then no error, as in Storm; everything
+    else is the same model, array for array; ``check`` gives the same answer."""
+    import subprocess
+    import sys
+
+    from ltlmdp.prism import read_prism
+
+    path = tmp_path / "m.nm"
+    path.write_text("""mdp
+        const int N = 4;
+        module M x : [0..N];
+            [step] x < N -> 0.5 : (x'=x+1) + 0.5 : true;
+            [back] x > 0 -> (x'=x-1);
+            [] x = N -> true;
+        endmodule
+        label "top" = x = N;
+        rewards "steps" [step] true : 1; endrewards
+        rewards "odd" true : 1 / (x - N); endrewards
+    """)
+    with pytest.raises(Exception, match="not finite"):
+        read_prism(path)
+    m = read_prism(path, rewards=False)
+    assert dict(m.state_rewards) == {} and dict(m.action_rewards) == {}
+    # check --ltl on the file with the reward PRISM cannot evaluate
+    run = subprocess.run([sys.executable, "-m", "ltlmdp", "check", str(path), "--ltl", 'F "top"'],
+                         capture_output=True, text=True)
+    assert run.returncode == 0 and run.stdout.startswith('Pmax[F "top"] = 1'), run.stderr
+    path.write_text(path.read_text().replace('rewards "odd" true : 1 / (x - N); endrewards', ""))
+    full = read_prism(path)
+    assert set(full.action_rewards) == {"steps"}
+    for name in ("row_starts", "indptr", "succ", "prob", "choice_action"):
+        assert np.array_equal(getattr(m, name), getattr(full, name)), name
+    assert m.action_names == full.action_names
+    assert np.array_equal(m.valuations.values, full.valuations.values)
+    assert {k: v.tolist() for k, v in m.labels.items()} == {k: v.tolist() for k, v in full.labels.items()}

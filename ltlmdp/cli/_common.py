@@ -108,14 +108,15 @@ def add_state_limit(p: argparse.ArgumentParser) -> None:
 
 def load_model_arg(args: Any, dest: str = "model", stage: "Stages | None" = None,
                    constants: dict[str, str] | None = None,
-                   terminal: Callable[[Any], Any] | None = None) -> Any:
+                   terminal: Callable[[Any], Any] | None = None, rewards: bool = True) -> Any:
     """The model named by ``args.<dest>``: a file, ``example:NAME`` or ``gridworld[:N]``.
 
     A PRISM model gets ``args.const`` (or *constants*, when the caller has split them,
     e.g. between a model and a property file) and ``args.deadlocks`` (default:
     self-loops, and a warning on stderr that counts the deadlocks fixed); on a terminal
     *stage* shows the build's progress. *terminal* is passed to
-    :func:`ltlmdp.prism.read_prism` (states a PRISM model need not expand).
+    :func:`ltlmdp.prism.read_prism` (states a PRISM model need not expand); with
+    *rewards* False a PRISM model is built without its reward structures.
     """
     text = getattr(args, dest)
     if text == _GRIDWORLD or text.startswith(_GRIDWORLD + ":"):
@@ -149,7 +150,8 @@ def load_model_arg(args: Any, dest: str = "model", stage: "Stages | None" = None
         def progress(done: int, found: int) -> None:
             stage.status(f"read {text}: {done:,} of {found:,} states explored ...")
     model = load_model(text, deadlocks=deadlocks, constants=consts, progress=progress,
-                       state_limit=getattr(args, "state_limit", None), terminal=terminal)
+                       state_limit=getattr(args, "state_limit", None), terminal=terminal,
+                       rewards=rewards)
     if model.deadlocks_fixed and deadlocks is None and model_format(resolve_path(text)) == "prism":
         if stage is not None:
             stage.done()
@@ -283,14 +285,15 @@ class Stages:
 
 
 def read_and_build(stage: Stages, args: Any, automaton: Callable[..., Any], *,
-                   model_aware: bool = False) -> tuple[Any, Any, Any]:
+                   model_aware: bool = False, rewards: bool = True) -> tuple[Any, Any, Any]:
     """``(model, automaton, product)`` for a command's ``args.model`` and ``automaton(args)``
     (``automaton(args, model)`` with *model_aware*), as the stages ``read``, ``translate``
-    and ``product`` (limited to ``args.state_limit``)."""
+    and ``product`` (limited to ``args.state_limit``); *rewards* as for
+    :func:`load_model_arg`."""
     from ltlmdp.product import build_product
 
     with stage("read", f" {args.model}"):
-        model = load_model_arg(args, stage=stage)
+        model = load_model_arg(args, stage=stage, rewards=rewards)
     with stage("translate"):
         aut = automaton(args, model) if model_aware else automaton(args)
     with stage("product", f" ({model.n_states:,} states x {aut.n_states} automaton states)"):

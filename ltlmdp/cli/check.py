@@ -170,8 +170,10 @@ def run(args: argparse.Namespace) -> int:
     timings: dict[str, float] = {}
     stage = Stages("check", timings)
     aut_info: dict = {}
+    # (an LTL query reads no rewards: a PRISM model is built without them, as Storm
+    # builds only the reward models its properties name)
     model, aut, prod = read_and_build(stage, args, lambda a, m: _automaton(a, m, aut_info),
-                                      model_aware=True)
+                                      model_aware=True, rewards=False)
     import checker  # after the model is built: its imports (scipy) add to the build's peak memory
     from checker.maxprob import accepting_ecs
 

@@ -104,7 +104,7 @@ def load_model(path: str | os.PathLike[str], *,
                constants: Mapping[str, Any] | None = None,
                progress: Callable[[int, int], None] | None = None,
                state_limit: int | None = None,
-               terminal: Callable[[Any], Any] | None = None) -> MDP:
+               terminal: Callable[[Any], Any] | None = None, rewards: bool = True) -> MDP:
     """Read a model file, the format chosen by its extension.
 
     Parameters
@@ -126,6 +126,9 @@ def load_model(path: str | os.PathLike[str], *,
     terminal :
         For a PRISM-language model: see :func:`ltlmdp.prism.read_prism` (states not
         expanded); ignored for the other formats.
+    rewards :
+        For a PRISM-language model, False leaves its reward structures out (see
+        :func:`ltlmdp.prism.read_prism`); the other formats keep the rewards they hold.
 
     Raises
     ------
@@ -143,7 +146,8 @@ def load_model(path: str | os.PathLike[str], *,
         from ltlmdp.prism import read_prism
 
         return read_prism(p, constants, deadlocks=deadlocks or "selfloop", name=str(path),
-                          progress=progress, limit=state_limit, terminal=terminal)
+                          progress=progress, limit=state_limit, terminal=terminal,
+                          rewards=rewards)
     if constants:
         raise FormatError(f"constant values ({', '.join(constants)}) apply to PRISM-language "
                           "models only (.prism, .nm, .pm)", source=str(path))

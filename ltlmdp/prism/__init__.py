@@ -67,7 +67,7 @@ def read_prism(path: str | os.PathLike[str], constants: Mapping[str, Any] | None
                deadlocks: Literal["error", "selfloop"] = "selfloop", name: str | None = None,
                progress: Callable[[int, int], None] | None = None,
                limit: int | None = None,
-               terminal: Callable[[Program], Any] | None = None) -> MDP:
+               terminal: Callable[[Program], Any] | None = None, rewards: bool = True) -> MDP:
     """Build the reachable model of the PRISM file *path*.
 
     Parameters
@@ -87,6 +87,9 @@ def read_prism(path: str | os.PathLike[str], constants: Mapping[str, Any] | None
         Called with the checked program; a Boolean expression it returns names states
         that are not expanded (``build(terminal=...)``; e.g. the states that decide a
         reachability property), None builds everything.
+    rewards :
+        Build the file's reward structures (default); False leaves them out
+        (``build(rewards=...)``).
 
     Examples
     --------
@@ -100,4 +103,4 @@ def read_prism(path: str | os.PathLike[str], constants: Mapping[str, Any] | None
     program = load_program(path, constants, name=name)
     stop = terminal(program) if terminal is not None else None
     return build(program, deadlocks=deadlocks, progress=progress,
-                 limit=limit or DEFAULT_STATE_LIMIT, terminal=stop)[0]
+                 limit=limit or DEFAULT_STATE_LIMIT, terminal=stop, rewards=rewards)[0]

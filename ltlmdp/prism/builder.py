@@ -432,7 +432,7 @@ class _Enabled:
 class _Builder:
     def __init__(self, program: Program, deadlocks: Deadlocks, limit: int,
                  progress: Callable[[int, int], None] | None,
-                 terminal: ast.Expr | None = None) -> None:
+                 terminal: ast.Expr | None = None, rewards: bool = True) -> None:
         self.p = program
         self.deadlocks = deadlocks
         self.limit = limit
@@ -498,7 +498,7 @@ class _Builder:
         self.action_slots = [np.array([mi * n_act + ai for mi, alpha in enumerate(program.alphabets)
                                        if a in alpha], dtype=np.int64)
                              for ai, a in enumerate(program.actions)]
-        self.reward_exprs = self._compile_rewards()
+        self.reward_exprs = self._compile_rewards() if rewards else []
         self.terminal = None
         if terminal is not None:
             self.terminal = compile_expr(terminal, vi, vt)
@@ -1193,7 +1193,7 @@ def _trusted_mdp(row_starts, indptr, succ, prob, choice_action, action_names, la
 def build(program: Program, *, deadlocks: Deadlocks = "selfloop",
           limit: int = DEFAULT_STATE_LIMIT,
           progress: Callable[[int, int], None] | None = None,
-          terminal: ast.Expr | None = None) -> tuple[MDP, BuildStats]:
+          terminal: ast.Expr | None = None, rewards: bool = True) -> tuple[MDP, BuildStats]:
     """The reachable MDP (or DTMC) of a checked program.
 
     Parameters
@@ -1214,6 +1214,10 @@ def build(program: Program, *, deadlocks: Deadlocks = "selfloop",
         self-loop of action ``__terminal__`` instead (as Storm does for states that
         decide the properties it builds for). Reachability of them, and of anything
         decided before them, is unchanged; nothing beyond them is built.
+    rewards :
+        Build the reward structures (default); with False the model has none (as Storm
+        builds only the reward models its properties name): a query of probabilities
+        needs none, and each costs 8 bytes per state or choice.
 
     Raises
     ------
@@ -1225,4 +1229,4 @@ def build(program: Program, *, deadlocks: Deadlocks = "selfloop",
     """
     if deadlocks not in ("error", "selfloop"):
         raise ValueError(f"deadlocks must be 'error' or 'selfloop', not {deadlocks!r}")
-    return _Builder(program, deadlocks, limit, progress, terminal).run()
+    return _Builder(program, deadlocks, limit, progress, terminal, rewards).run()
