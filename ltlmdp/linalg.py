@@ -69,6 +69,11 @@ def choose_method(a: sp.sparray | sp.spmatrix, method: str = "auto") -> str:
     n = a.shape[0]
     if n <= DIRECT_MIN_STATES:
         return "direct"
+    if _small_components(_topological_components(a)):
+        # small strongly connected components only: one LU in their topological order
+        # (TopologicalLU), or a substitution when there is no cycle, whatever the
+        # bandwidth (csma.4-2's chains: 447k unknowns, the RCM alone took 0.39 s)
+        return "direct"
     bw = rcm_bandwidth(a)
     planar = bw <= PLANAR_BANDWIDTH_FACTOR * np.sqrt(n)
     chosen = "direct" if n * bw <= DIRECT_FILL_BUDGET or planar else "iterative"
@@ -262,17 +267,20 @@ def _block_order(a, comps=None) -> tuple[np.ndarray, np.ndarray] | None:
     return order, cuts
 
 
+def _small_components(comps) -> bool:
+    """Whether the matrix of *comps* (:func:`_topological_components`) has several strongly
+    connected components, in a checked topological numbering, none of more than
+    :data:`TOPOLOGICAL_MAX_COMPONENT` unknowns."""
+    if comps is None:
+        return False
+    _, n_comp, lab = comps
+    return n_comp >= 2 and lab is not None and np.bincount(lab).max() <= TOPOLOGICAL_MAX_COMPONENT
+
+
 def _topological_order(comps) -> np.ndarray | None:
     """The unknowns in topological order of their components (entries between two
-    components above the diagonal) when there are several components and none has more
-    than :data:`TOPOLOGICAL_MAX_COMPONENT` unknowns, else None; *comps* is
-    :func:`_topological_components` of the matrix."""
-    if comps is None:
-        return None
-    _, n_comp, lab = comps
-    if n_comp < 2 or lab is None or np.bincount(lab).max() > TOPOLOGICAL_MAX_COMPONENT:
-        return None
-    return np.argsort(-lab, kind="stable")
+    components above the diagonal) when :func:`_small_components`, else None."""
+    return np.argsort(-comps[2], kind="stable") if _small_components(comps) else None
 
 
 class TopologicalLU:
