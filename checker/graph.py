@@ -317,7 +317,7 @@ class MECDecomposition:
     ----------
     n_mecs : int
         Number of MECs.
-    mec_of_state : ndarray of int64, shape (n_states,)
+    mec_of_state : ndarray of int32 (int64 from 2**31 states on), shape (n_states,)
         The MEC of each state, ``-1`` for states in no MEC.
     choices : ndarray of bool, shape (n_choices,)
         The choices that stay inside their state's MEC (the MECs' internal choices).
@@ -393,7 +393,7 @@ def mec_decomposition(mdp: MDP, restrict: np.ndarray | None = None,
             continue
         choice_ok &= ~_choice_any(mdp, leaving)
     # renumber the SCCs of the remaining states 0..k-1, in order of their smallest state
-    mec = np.full(n, -1, dtype=np.int64)
+    mec = np.full(n, -1, dtype=np.int32 if n < 2 ** 31 - 1 else np.int64)   # (ids < n)
     if state_ok.any():
         lab = labels[state_ok]
         uniq, first = np.unique(lab, return_index=True)

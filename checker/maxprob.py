@@ -94,7 +94,8 @@ class AcceptingECs:
     Attributes
     ----------
     states : bool mask over product states in some accepting MEC
-    pair_of_state : int64, the first pair whose accepting MEC holds the state, -1 otherwise
+    pair_of_state : int16 (int32 from 2**15 pairs on), the first pair whose accepting MEC
+        holds the state, -1 otherwise
     decompositions : the MEC decomposition of ``~Fin_i`` for each pair
     accepting_mecs : for each pair, the ids (in its decomposition) of its accepting MECs
     """
@@ -110,7 +111,8 @@ def accepting_ecs(product: Product) -> AcceptingECs:
     mdp = product.mdp
     n = mdp.n_states
     states = np.zeros(n, dtype=bool)
-    pair_of = np.full(n, -1, dtype=np.int64)
+    # (pair ids: a few bytes per state)
+    pair_of = np.full(n, -1, dtype=np.int16 if len(product.pairs) < 2 ** 15 else np.int32)
     decs = []
     accs = []
     for i, pair in enumerate(product.pairs):
@@ -433,7 +435,7 @@ class MaxProbResult:
         Pmax = 1 / Pmax = 0 at the initial state, decided by graph analysis.
     prob0, prob1 : ndarray of bool
         Graph-decided masks of Pmax = 0 and Pmax = 1.
-    pair_of_state : ndarray of int64
+    pair_of_state : ndarray of int16 (int32 from 2**15 pairs on)
         The pair whose accepting MEC holds each state (-1 outside).
     policy_optimal : bool
         Whether the policy achieves Pmax (always, except possibly with generalized pairs).
