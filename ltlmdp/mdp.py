@@ -46,9 +46,40 @@ ROW_SUM_TOLERANCE = 1e-9
 DEADLOCK_ACTION = "__deadlock__"
 
 
-def _index_dtype(n: int) -> type:
-    """int32 for indices below *n* when they fit, else int64."""
-    return np.int32 if n < 2 ** 31 - 1 else np.int64
+#: the largest bound :func:`index_dtype` gives int32 for (one below int32's maximum, so that
+#: ``bound + 1`` of a length array such as ``indptr`` fits too)
+INT32_INDEX_LIMIT = 2 ** 31 - 2
+
+
+def index_dtype(bound: int) -> type:
+    """The index type of an array whose values lie in ``0..bound``: int32 when *bound* is
+    at most :data:`INT32_INDEX_LIMIT`, else int64.
+
+    The model's arrays take it from their sizes: ``row_starts`` (values up to
+    ``n_choices``), ``indptr`` (up to ``n_transitions``) and ``succ`` (below
+    ``n_states``), and derived arrays such as :attr:`MDP.choice_state` likewise.
+    Arithmetic that can leave that range (``s * n_aut + q``, offsets summed over
+    several models) must promote first: numpy keeps ``int32 * int`` in int32.
+
+    >>> index_dtype(2 ** 31 - 2).__name__, index_dtype(2 ** 31 - 1).__name__
+    ('int32', 'int64')
+    """
+    return np.int32 if bound <= INT32_INDEX_LIMIT else np.int64
+
+
+def _index_array(values, bound: int) -> np.ndarray:
+    """*values* as a 1-d integer array of :func:`index_dtype` (*bound*), without a copy when
+    it has that type already. Values that do not fit int32 keep int64 (as before), so that
+    validation reports them instead of a wrapped-around number."""
+    dt = index_dtype(bound)
+    a = values if isinstance(values, np.ndarray) else np.asarray(values)
+    if a.dtype.kind not in "iu":
+        a = np.asarray(a, dtype=np.int64)
+    if a.dtype == dt:
+        return a
+    if dt is np.int32 and a.size and (a.min() < -2 ** 31 or a.max() > 2 ** 31 - 1):
+        return a.astype(np.int64)
+    return a.astype(dt)
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -115,11 +146,16 @@ class MDP:
 
     Attributes
     ----------
-    row_starts : ndarray of int64, shape (n_states + 1,)
+    row_starts : ndarray of int32 or int64, shape (n_states + 1,)
         Choices of state ``s`` are rows ``row_starts[s]:row_starts[s+1]``.
     indptr, succ, prob : ndarray
         CSR storage of the choice rows: the successors of choice ``c`` are
-        ``succ[indptr[c]:indptr[c+1]]`` with probabilities ``prob[...]``.
+        ``succ[indptr[c]:indptr[c+1]]`` with probabilities ``prob[...]`` (float64).
+        The three index arrays are int32 when their values fit and int64 otherwise,
+        each by its own size (:func:`index_dtype`): ``row_starts`` by ``n_choices``,
+        ``indptr`` by ``n_transitions``, ``succ`` by ``n_states``. On a model of
+        int32 arrays, arithmetic on them stays int32 under numpy's rules (a
+        product key ``s * n_aut + q`` wraps around past 2**31): promote first.
     choice_action : ndarray of int32, shape (n_choices,)
         Index into :attr:`action_names` of each choice's action.
     action_names : tuple of str
@@ -184,7 +220,7 @@ class MDP:
     def choice_state(self) -> np.ndarray:
         """The state owning each choice, shape (n_choices,) (int32 if it fits, else int64)."""
         counts = np.diff(self.row_starts)
-        return _frozen(np.repeat(np.arange(self.n_states, dtype=_index_dtype(self.n_states)),
+        return _frozen(np.repeat(np.arange(self.n_states, dtype=index_dtype(self.n_states)),
                                  counts))
 
     @cached_property
@@ -199,7 +235,7 @@ class MDP:
     @cached_property
     def transition_source(self) -> np.ndarray:
         """The choice of each stored transition, shape (n_transitions,) (int32 if it fits)."""
-        return _frozen(np.repeat(np.arange(self.n_choices, dtype=_index_dtype(self.n_choices)),
+        return _frozen(np.repeat(np.arange(self.n_choices, dtype=index_dtype(self.n_choices)),
                                  np.diff(self.indptr)))
 
     @cached_property
@@ -210,7 +246,7 @@ class MDP:
         this is non-decreasing and ``indptr[row_starts]`` delimits each state's range.
         """
         counts = np.diff(self.indptr[self.row_starts])
-        return _frozen(np.repeat(np.arange(self.n_states, dtype=_index_dtype(self.n_states)),
+        return _frozen(np.repeat(np.arange(self.n_states, dtype=index_dtype(self.n_states)),
                                  counts))
 
     def choice_names(self) -> list[str]:
@@ -352,9 +388,11 @@ class MDP:
         >>> MDP.from_arrays([0, 1, 2], [0, 2, 3], [0, 1, 1], [1.0, 0.0, 1.0]).n_transitions
         2
         """
-        row_starts = np.asarray(row_starts, dtype=np.int64)
-        indptr = np.asarray(indptr, dtype=np.int64)
-        succ = np.asarray(succ, dtype=np.int64)
+        # int32 when the sizes allow (index_dtype), from the lengths alone
+        n_rows, n_ptr, n_succ = len(row_starts), len(indptr), len(succ)
+        row_starts = _index_array(row_starts, max(n_ptr - 1, 0))
+        indptr = _index_array(indptr, n_succ)
+        succ = _index_array(succ, max(n_rows - 1, 0))
         prob = np.asarray(prob, dtype=np.float64)
         if row_starts.ndim != 1 or len(row_starts) < 2:
             raise ModelError("a model needs at least one state")
@@ -502,20 +540,24 @@ def _add_selfloops(empty, row_starts, indptr, succ, prob, choice_action, names):
         dl = len(names)
         names = names + (DEADLOCK_ACTION,)
     n = len(row_starts) - 1
-    counts = np.diff(row_starts)
+    n_choices = int(row_starts[-1]) + len(empty)
+    n_trans = int(indptr[-1]) + len(empty)
+    # (every array in its index type: the sizes are known before anything is made)
+    rs_type, ip_type = index_dtype(n_choices), index_dtype(n_trans)
+    counts = np.diff(row_starts).astype(rs_type, copy=False)
     counts[empty] = 1
-    new_row_starts = np.concatenate([[0], np.cumsum(counts)])
-    n_choices = int(new_row_starts[-1])
+    new_row_starts = np.zeros(n + 1, dtype=rs_type)
+    np.cumsum(counts, dtype=rs_type, out=new_row_starts[1:])
     # where old choices go
     is_new = np.zeros(n_choices, dtype=bool)
     is_new[new_row_starts[empty]] = True
-    old_pos = np.flatnonzero(~is_new)
-    row_len = np.zeros(n_choices, dtype=np.int64)
-    row_len[old_pos] = np.diff(indptr)
-    row_len[is_new] = 1
-    new_indptr = np.concatenate([[0], np.cumsum(row_len)])
-    new_succ = np.empty(new_indptr[-1], dtype=np.int64)
-    new_prob = np.empty(new_indptr[-1], dtype=np.float64)
+    row_len = np.ones(n_choices, dtype=ip_type)
+    row_len[~is_new] = np.diff(indptr)
+    new_indptr = np.zeros(n_choices + 1, dtype=ip_type)
+    np.cumsum(row_len, dtype=ip_type, out=new_indptr[1:])
+    del row_len
+    new_succ = np.empty(n_trans, dtype=index_dtype(n))
+    new_prob = np.empty(n_trans, dtype=np.float64)
     # old transitions keep their relative order
     trans_is_new = np.zeros(new_indptr[-1], dtype=bool)
     trans_is_new[new_indptr[:-1][is_new]] = True
@@ -582,9 +624,10 @@ def _drop_zeros(indptr: np.ndarray, succ: np.ndarray, prob: np.ndarray
     if not zero.any():
         return indptr, succ, prob
     keep = ~zero
-    kept = np.empty(len(keep) + 1, dtype=np.int64)
+    dt = index_dtype(len(keep) - int(np.count_nonzero(zero)))
+    kept = np.empty(len(keep) + 1, dtype=dt)
     kept[0] = 0
-    np.cumsum(keep, out=kept[1:])
+    np.cumsum(keep, dtype=dt, out=kept[1:])
     return kept[indptr], succ[keep], prob[keep]
 
 
