@@ -52,7 +52,7 @@ from typing import Literal
 import numpy as np
 
 from ltlmdp.errors import FormatError, ModelError
-from ltlmdp.mdp import MDP
+from ltlmdp.mdp import MDP, index_dtype
 from ltlmdp.util import atomic_output, read_input_bytes
 
 __all__ = ["read_drn", "write_drn"]
@@ -626,7 +626,9 @@ def _parse_block(block: memoryview, base: int, acc: _Body, actions: dict[str, in
     if len(T):
         succ, prob = _parse_transitions(L, T, src, base)
         _check_transitions(succ, prob, nr_states, T, base, src)
-        acc.succ.append(succ)
+        # kept in the model's index type (int32 when the states allow): the block's int64
+        # is the only copy of that width, and it is freed with the block
+        acc.succ.append(succ.astype(index_dtype(nr_states), copy=False))
         acc.prob.append(prob)
         # the opener of each transition: its rank among this block's openers, or the last
         # opener of an earlier block (rank -1 + carried)
@@ -766,10 +768,11 @@ def _assemble(acc: _Body, actions: dict[str, int], h: _Header, src: str, deadloc
             raise FormatError("transitions directly under a state that also has action lines "
                               "(expected every transition of this state under an 'action' line)",
                               source=src, line=int(state_line[both[0]]))
-    row_starts = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(opener_state, minlength=n), out=row_starts[1:])
-    indptr = np.zeros(n_choices + 1, dtype=np.int64)
-    np.cumsum(per_opener, out=indptr[1:])
+    rs_type, ip_type = index_dtype(n_choices), index_dtype(int(per_opener.sum()))
+    row_starts = np.zeros(n + 1, dtype=rs_type)
+    np.cumsum(np.bincount(opener_state, minlength=n), dtype=rs_type, out=row_starts[1:])
+    indptr = np.zeros(n_choices + 1, dtype=ip_type)
+    np.cumsum(per_opener, dtype=ip_type, out=indptr[1:])
     action_idx = np.concatenate(acc.opener_action)
     direct = action_idx < 0
     if direct.any() or not actions:

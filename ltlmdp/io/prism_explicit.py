@@ -34,7 +34,7 @@ from ltlmdp.io.drn import (
     NOLABEL, _fallback_numbers, _format_probs, _Lines, _located, _numbers, _per_line,
     _read_source, _scalar, _tokens, _SPACE,
 )
-from ltlmdp.mdp import MDP
+from ltlmdp.mdp import MDP, index_dtype
 from ltlmdp.util import atomic_output
 
 __all__ = ["read_prism_explicit", "write_prism_explicit", "sibling_paths"]
@@ -185,7 +185,7 @@ def _parse_tra(data: bytes, src: str, deadlocks: Deadlocks = "error") -> dict:
                                       "or a fraction a/b)", source=src,
                                       line=int(body[j]) + 1) from None
     src_state = vals[0].astype(np.int64)
-    succ = vals[width - 2].astype(np.int64)
+    succ = vals[width - 2]   # (checked here, then converted once, to the model's index type)
     file_line = body + 1
     if np.any(src_state >= n):
         i = int(np.argmax(src_state >= n))
@@ -195,10 +195,11 @@ def _parse_tra(data: bytes, src: str, deadlocks: Deadlocks = "error") -> dict:
         i = int(np.argmax(np.diff(src_state) < 0)) + 1
         raise FormatError("lines not sorted by source state (expected ascending sources)",
                           source=src, line=int(file_line[i]))
-    bad = np.flatnonzero((succ >= n))
+    bad = np.flatnonzero(~(succ < n))   # (also a number too long for a double: NaN)
     if len(bad):
         i = int(bad[0])
-        raise FormatError(f"successor {succ[i]} out of range (expected a state 0..{n - 1})",
+        tok = L.text(int(body[i])).split()[width - 2]
+        raise FormatError(f"successor {tok} out of range (expected a state 0..{n - 1})",
                           source=src, line=int(file_line[i]))
     bad = np.flatnonzero(~np.isfinite(prob) | (prob < 0) | (prob > 1))
     if len(bad):
@@ -232,9 +233,14 @@ def _parse_tra(data: bytes, src: str, deadlocks: Deadlocks = "error") -> dict:
         new[1:] = src_state[1:] != src_state[:-1]
         starts = np.flatnonzero(new)
         c_state = src_state[starts]
-    indptr = np.append(starts, m).astype(np.int64)
-    row_starts = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(c_state, minlength=n), out=row_starts[1:])
+    # (the model's index types, int32 when the sizes allow; succ was checked above)
+    succ = succ.astype(index_dtype(n))
+    indptr = np.empty(len(starts) + 1, dtype=index_dtype(m))
+    indptr[:-1] = starts
+    indptr[-1] = m
+    rs_type = index_dtype(len(starts))
+    row_starts = np.zeros(n + 1, dtype=rs_type)
+    np.cumsum(np.bincount(c_state, minlength=n), dtype=rs_type, out=row_starts[1:])
     # actions: the optional fifth column of the first line of each choice
     table: dict[str, int] = {}
     actions = np.zeros(len(starts), dtype=np.int32)

@@ -37,7 +37,7 @@ from typing import Literal
 import numpy as np
 
 from ltlmdp.errors import PrismError, StateLimitError
-from ltlmdp.mdp import DEADLOCK_ACTION, MDP, ROW_SUM_TOLERANCE, StateValuations
+from ltlmdp.mdp import DEADLOCK_ACTION, INT32_INDEX_LIMIT, MDP, ROW_SUM_TOLERANCE, StateValuations
 from ltlmdp.prism import ast
 from ltlmdp.prism.compile import Compiled, EvalError, compile_expr
 from ltlmdp.prism.program import CheckedCommand, Program
@@ -275,6 +275,21 @@ class _Buffer:
     def result(self) -> np.ndarray:
         self.data.resize(self.size, refcheck=False)
         return self.data
+
+
+class _IndexBuffer(_Buffer):
+    """A :class:`_Buffer` of indices in the model's index type: int32 until a value passes
+    :data:`~ltlmdp.mdp.INT32_INDEX_LIMIT`, then int64 (one copy, on a model that large only;
+    an assignment to int32 would wrap around silently)."""
+
+    def __init__(self, capacity: int = 1 << 16) -> None:
+        super().__init__(np.int32, capacity)
+
+    def extend(self, values, largest: int) -> None:   # type: ignore[override]
+        """Append *values*, none of which exceeds *largest*."""
+        if largest > INT32_INDEX_LIMIT and self.data.dtype != np.int64:
+            self.data = self.data.astype(np.int64)
+        super().extend(values)
 
 
 # ----------------------------------------------------------------- commands
@@ -844,11 +859,11 @@ class _Builder:
         frontier = init
         p = self.p
         buf = {
-            "keys": _Buffer(np.int64), "row_starts": _Buffer(np.int64), "indptr": _Buffer(np.int64),
-            "names": _Buffer(np.int32), "succ": _Buffer(np.int64), "prob": _Buffer(np.float64),
+            "keys": _Buffer(np.int64), "row_starts": _IndexBuffer(), "indptr": _IndexBuffer(),
+            "names": _Buffer(np.int32), "succ": _IndexBuffer(), "prob": _Buffer(np.float64),
         }
-        buf["row_starts"].extend([0])
-        buf["indptr"].extend([0])
+        buf["row_starts"].extend([0], 0)
+        buf["indptr"].extend([0], 0)
         labels = {name: _Buffer(np.bool_) for name in p.labels}
         label_fns = {name: compile_expr(e, self.var_index, self.var_types) for name, e in p.labels.items()}
         srew = {r[0]: _Buffer(np.float64) for r in self.reward_exprs if r[1]}
@@ -903,10 +918,11 @@ class _Builder:
                 else:
                     names, tlen, succ, prob, arew = self._mdp_rows(keys, v, blocks, ids, nch, want_arew)
                 self._check_rows(tlen, prob)
-                buf["row_starts"].extend(buf["row_starts"].data[buf["row_starts"].size - 1] + np.cumsum(nch))
-                buf["indptr"].extend(buf["indptr"].data[buf["indptr"].size - 1] + np.cumsum(tlen))
+                for name, counts in (("row_starts", nch), ("indptr", tlen)):
+                    ends = int(buf[name].data[buf[name].size - 1]) + np.cumsum(counts)  # (int64)
+                    buf[name].extend(ends, int(ends[-1]) if len(ends) else 0)
                 buf["names"].extend(names)
-                buf["succ"].extend(succ)
+                buf["succ"].extend(succ, self.n_states - 1)   # (ids of states found so far)
                 buf["prob"].extend(prob)
                 if arew is not None:
                     for (rname, _, _), a in zip([r for r in self.reward_exprs if r[2]], arew):
