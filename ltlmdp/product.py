@@ -39,7 +39,7 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 
 from ltlmdp.errors import LabelError, StateLimitError
-from ltlmdp.mdp import MDP
+from ltlmdp.mdp import MDP, index_dtype
 from ltlmdp.util import concat_ranges, did_you_mean, unit_weights
 
 if TYPE_CHECKING:  # annotations only: the automata package loads the translator
@@ -57,6 +57,18 @@ DEFAULT_PRODUCT_LIMIT = 10_000_000
 FULL_PRODUCT_EDGES = 60_000_000
 #: product transitions assembled per block (bounds the temporaries of :func:`_assemble`)
 ASSEMBLE_BLOCK = 1 << 20
+
+
+def pair_keys(s: np.ndarray, q: np.ndarray | int, nq: int) -> np.ndarray:
+    """The int64 keys ``s * nq + q`` of (model state, automaton state) pairs.
+
+    The model's state arrays are int32 when they fit, and numpy keeps ``int32 * int`` in
+    int32 (NEP 50), which wraps around once ``n_states * nq`` passes 2**31 (3M states and
+    a 1000-state automaton): the product is taken in int64, without an int64 copy of *s*.
+    """
+    out = np.multiply(s, np.int64(nq), dtype=np.int64)
+    out += q
+    return out
 
 
 def state_letters(model: MDP, aps: tuple[str, ...]) -> np.ndarray:
@@ -131,14 +143,15 @@ class Product:
 
     @cached_property
     def _keys(self) -> tuple[np.ndarray, np.ndarray]:
-        keys = self.state_mdp * self.automaton.n_states + self.state_aut
+        keys = pair_keys(self.state_mdp, self.state_aut, self.automaton.n_states)
         order = np.argsort(keys, kind="stable")
         return keys[order], order
 
     def index(self, mdp_state: int | np.ndarray, aut_state: int | np.ndarray) -> np.ndarray | int:
         """Product state id of (MDP state, automaton state), or -1 if unreachable."""
         sorted_keys, order = self._keys
-        key = np.asarray(mdp_state, dtype=np.int64) * self.automaton.n_states + np.asarray(aut_state)
+        key = pair_keys(np.asarray(mdp_state, dtype=np.int64), np.asarray(aut_state),
+                        self.automaton.n_states)
         pos = np.searchsorted(sorted_keys, key)
         pos_c = np.minimum(pos, len(sorted_keys) - 1)
         found = sorted_keys[pos_c] == key
@@ -182,12 +195,7 @@ def _reachable_full(model: MDP, delta: np.ndarray, letters: np.ndarray, s0: np.n
     succ = model.succ
     n_t = len(succ)
     idx_type = np.int32 if nq * max(n, n_t) < 2 ** 31 else np.int64
-    t_start = model.indptr[model.row_starts[:-1]]  # first transition of each state
-    indptr = np.empty(nq * n + 1, dtype=idx_type)
-    for q in range(nq):
-        np.add(t_start, n_t * q, out=indptr[q * n:(q + 1) * n], casting="unsafe")
-    indptr[nq * n] = nq * n_t
-    del t_start
+    indptr = _pair_graph_indptr(model.indptr[model.row_starts[:-1]], n_t, nq, idx_type)
     indices = np.empty(nq * n_t, dtype=idx_type)
     # (in the index type: no int64 temporary per transition)
     letter_of_succ = letters.astype(np.int32 if len(delta[0]) < 2 ** 31 else np.int64)[succ]
@@ -296,10 +304,22 @@ def _tree_shape(model: MDP, delta: np.ndarray, letters: np.ndarray, q0: int
     return q
 
 
+def _pair_graph_indptr(t_start: np.ndarray, n_t: int, nq: int, idx_type: type) -> np.ndarray:
+    """The CSR row pointers of the pair graph: node ``q * n + s`` starts at
+    ``q * n_t + t_start[s]`` (*t_start* the first transition of each model state, in the
+    model's index type, which may be narrower than *idx_type*)."""
+    n = len(t_start)
+    indptr = np.empty(nq * n + 1, dtype=idx_type)
+    for q in range(nq):   # (the offset in idx_type: int32 + int would stay int32 and wrap)
+        np.add(t_start, idx_type(n_t * q), out=indptr[q * n:(q + 1) * n], casting="unsafe")
+    indptr[nq * n] = nq * n_t
+    return indptr
+
+
 def _node_ids(order: np.ndarray, size: int) -> np.ndarray:
     """The product state of each pair graph node (``-1``: unreachable), from the reachable
     nodes *order* of :func:`_reachable_full`."""
-    node_ids = np.full(size, -1, dtype=np.int64)
+    node_ids = np.full(size, -1, dtype=index_dtype(len(order)))
     node_ids[order] = np.arange(len(order))
     return node_ids
 
@@ -353,7 +373,7 @@ def build_product(model: MDP, automaton: RabinAutomaton, *, limit: int = DEFAULT
         method = "full" if nq * model.n_transitions <= FULL_PRODUCT_EDGES else "bfs"
     dense = total <= 200_000_000
     if dense and method == "bfs":
-        ids = np.full(total, -1, dtype=np.int64)
+        ids = np.full(total, -1, dtype=index_dtype(total))
 
     s0 = np.asarray(model.initial_states, dtype=np.int64)   # the first is model.initial
     q0 = delta[automaton.initial, letters[s0]].astype(np.int64)
@@ -388,7 +408,7 @@ def build_product(model: MDP, automaton: RabinAutomaton, *, limit: int = DEFAULT
         tr = concat_ranges(indptr[ch], n_trans_of[ch])
         tr_q = np.repeat(ch_q, n_trans_of[ch])
         t_s = succ[tr]
-        t_key = t_s * nq + delta[tr_q, letters[t_s]]
+        t_key = pair_keys(t_s, delta[tr_q, letters[t_s]], nq)
         if dense:
             new = np.unique(t_key[ids[t_key] < 0])
             ids[new] = np.arange(count, count + len(new))
@@ -435,7 +455,7 @@ def _dense_product(model: MDP, automaton: RabinAutomaton, letters: np.ndarray) -
     indptr = np.concatenate([[0], np.cumsum(ntr)])
     tr = concat_ranges(model.indptr[choice], ntr)
     t_s = model.succ[tr]
-    succ = inv[t_s * nq + automaton.delta[np.repeat(choice_q, ntr), letters[t_s]]]
+    succ = inv[pair_keys(t_s, automaton.delta[np.repeat(choice_q, ntr), letters[t_s]], nq)]
     labels = {k: v[p_s] for k, v in model.labels.items()}
     s0 = np.asarray(model.initial_states, dtype=np.int64)   # every initial pair, the first at 0
     initial_states = inv[s0 * nq + automaton.delta[automaton.initial, letters[s0]]]
@@ -516,22 +536,27 @@ def _assemble(model: MDP, automaton: RabinAutomaton, letters: np.ndarray, keys: 
     p_s = keys // nq
     p_q = keys % nq
     # product choices, in product-state order
+    # (the product's index arrays in its own index types, which the sums give first)
     p_nch = row_starts[p_s + 1] - row_starts[p_s]
-    p_row_starts = np.empty(len(keys) + 1, dtype=np.int64)
+    rs_type = index_dtype(int(p_nch.sum()))
+    p_row_starts = np.empty(len(keys) + 1, dtype=rs_type)
     p_row_starts[0] = 0
-    np.cumsum(p_nch, out=p_row_starts[1:])
+    np.cumsum(p_nch, dtype=rs_type, out=p_row_starts[1:])
     p_choice = concat_ranges(row_starts[p_s], p_nch)  # MDP choice of each product choice
     # product transitions: each product state copies its MDP state's transition range
     p_t0 = t_start[p_s]
     p_deg = t_start[p_s + 1] - p_t0
-    p_tstart = np.empty(len(keys) + 1, dtype=np.int64)
+    ip_type = index_dtype(int(p_deg.sum()))
+    p_tstart = np.empty(len(keys) + 1, dtype=ip_type)
     p_tstart[0] = 0
-    np.cumsum(p_deg, out=p_tstart[1:])
-    p_indptr = np.empty(len(p_choice) + 1, dtype=np.int64)
+    np.cumsum(p_deg, dtype=ip_type, out=p_tstart[1:])
+    p_indptr = np.empty(len(p_choice) + 1, dtype=ip_type)
     p_indptr[-1] = p_tstart[-1]
+    # (each sum is a product transition's offset: it fits ip_type, and so do both terms,
+    # the second being the (signed) shift from the model's offset to the product's)
     p_indptr[:-1] = indptr[p_choice] + np.repeat(p_tstart[:-1] - p_t0, p_nch)
     n_pt = int(p_tstart[-1])
-    p_succ = np.empty(n_pt, dtype=np.int64)
+    p_succ = np.empty(n_pt, dtype=index_dtype(len(keys)))
     p_prob = np.empty(n_pt, dtype=np.float64)
     # block by block (about ASSEMBLE_BLOCK transitions each): the temporaries per product
     # transition (model transition, automaton state, keys) stay block-sized
@@ -548,7 +573,7 @@ def _assemble(model: MDP, automaton: RabinAutomaton, letters: np.ndarray, keys: 
             p_succ[lo:hi] = node_ids[g_indices[tr_q]]
         else:
             t_s = succ[tr]
-            t_key = t_s * nq + automaton.delta[tr_q, letters[t_s]]
+            t_key = pair_keys(t_s, automaton.delta[tr_q, letters[t_s]], nq)
             if ids is not None:
                 p_succ[lo:hi] = ids[t_key]
             else:
