@@ -102,7 +102,8 @@ def _forward(mdp: MDP, keep: np.ndarray | None = None, *, int8: bool = False,
     n_kept = len(mdp.succ) if keep is None else int(np.count_nonzero(keep))
     it = _index_type(size + 1, n_kept + n_extra + 1)
     if keep is None and extra is None:
-        indptr, indices = t_start.astype(it), mdp.succ.astype(it)
+        # (the model's own successor array when its type is the index type: no copy)
+        indptr, indices = t_start.astype(it, copy=False), mdp.succ.astype(it, copy=False)
     else:
         # kept transitions per state (in the index type: no int64 copy per state),
         # then the extra edge

@@ -544,7 +544,8 @@ def _rows_by_name(model: MDP, states: np.ndarray, entries: list) -> np.ndarray |
     index = {a: i for i, a in enumerate(model.action_names)}
     act = np.array([index.get(a, -1) for a in names], dtype=np.int64).reshape(len(names))
     n_act = max(len(model.action_names), 1)
-    keys = model.choice_state * n_act + model.choice_action  # first row of each (state, action)
+    # first row of each (state, action); int64 (choice_state may be int32: int32 * int stays int32)
+    keys = np.multiply(model.choice_state, np.int64(n_act), dtype=np.int64) + model.choice_action
     uniq, first = np.unique(keys, return_index=True)
     want = states * n_act + act
     pos = np.minimum(np.searchsorted(uniq, want), max(len(uniq) - 1, 0))

@@ -43,7 +43,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
-from ltlmdp.mdp import MDP
+from ltlmdp.mdp import MDP, index_dtype
 from ltlmdp.util import concat_ranges
 
 from checker.graph import can_reach, prob1e
@@ -414,8 +414,9 @@ def _policy_iteration(mdp, states, ch, n_ch, t_len, succ, prob, loc, X, policy) 
                                  len(ch) + 1 + np.arange(len(out_states) + 2)])
     lengths = np.concatenate([t_len, g_len, [1, 1]])
     indptr = np.concatenate([[0], np.cumsum(lengths)])
-    sub = MDP(row_starts=row_starts.astype(np.int64), indptr=indptr.astype(np.int64),
-              succ=np.concatenate([new_succ, g_succ, [goal, sink]]).astype(np.int64),
+    sub = MDP(row_starts=row_starts.astype(index_dtype(len(lengths))),
+              indptr=indptr.astype(index_dtype(int(indptr[-1]))),
+              succ=np.concatenate([new_succ, g_succ, [goal, sink]]).astype(index_dtype(n_sub)),
               prob=np.concatenate([prob, g_prob, [1.0, 1.0]]),
               choice_action=np.zeros(len(lengths), dtype=np.int32), action_names=("a",),
               labels={}, initial=0)
