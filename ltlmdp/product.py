@@ -293,7 +293,8 @@ def _tree_shape(model: MDP, delta: np.ndarray, letters: np.ndarray, q0: int
     lo = 0
     t_end = t_start[1:]
     while lo < n:
-        hi = int(np.searchsorted(t_end, t_start[lo] + TREE_SHAPE_BLOCK, side="right"))
+        # (the bound as a Python int: t_start may be int32, and int32 + int stays int32)
+        hi = int(np.searchsorted(t_end, int(t_start[lo]) + TREE_SHAPE_BLOCK, side="right"))
         hi = max(hi, lo + 1)
         a, b = int(t_start[lo]), int(t_start[hi])
         src_q = np.repeat(q[lo:hi], np.diff(t_start[lo:hi + 1]))
