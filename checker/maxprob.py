@@ -282,9 +282,10 @@ def max_reachability_from(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.n
     n = mdp.n_states
     target = np.asarray(target, dtype=bool)
     maybe = ~p0 & ~p1
-    values = np.where(p1, 1.0, 0.0)
     want_policy = policy
-    policy = mdp.row_starts[:-1].astype(np.int64)  # (a copy)
+    # (int32 during the solve when the choices fit, int64 in the result; the values are
+    # made after it: two arrays per state less at the solve's peak)
+    policy = mdp.row_starts[:-1].astype(np.int32 if mdp.n_choices < 2 ** 31 - 1 else np.int64)
     cs = mdp.choice_state
 
     if want_policy:
@@ -358,6 +359,7 @@ def max_reachability_from(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.n
                     a = (eye - p_all[cur2]).asformat(fmt)
         policy[ms] = mch[cur2]
         v2 = np.clip(v2, 0.0, 1.0)
+        values = np.where(p1, 1.0, 0.0)
         values[ms] = v2
         delta, lo, hi = _certify(v2, b_all, p_all, grp, k, starts, cur2)
         if delta > 1e-9 and method == "iterative":
@@ -374,6 +376,10 @@ def max_reachability_from(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.n
         if delta >= 1.0:
             log.warning("could not certify the reachability values; reporting the trivial "
                         "bounds [0, 1]")
+        del b_all, p_all, grp, starts, mch, m_idx, eye, a
+    else:
+        values = np.where(p1, 1.0, 0.0)
+    policy = policy.astype(np.int64, copy=False)
     lower = values.copy()   # (made here: two arrays per state less during the solve)
     upper = values.copy()
     if maybe.any():
