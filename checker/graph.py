@@ -21,7 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
-from ltlmdp.mdp import MDP
+from ltlmdp.mdp import MDP, index_dtype
 from ltlmdp.util import concat_ranges, unit_weights
 
 __all__ = [
@@ -56,7 +56,7 @@ _BLOCK = 1 << 16
 
 
 def _index_type(n: int, nnz: int):
-    return np.int32 if max(n, nnz) < 2 ** 31 - 1 else np.int64
+    return index_dtype(max(n, nnz))
 
 
 def _segment_reduce(op: np.ufunc, values: np.ndarray, starts: np.ndarray, out: np.ndarray
@@ -394,7 +394,7 @@ def mec_decomposition(mdp: MDP, restrict: np.ndarray | None = None,
             continue
         choice_ok &= ~_choice_any(mdp, leaving)
     # renumber the SCCs of the remaining states 0..k-1, in order of their smallest state
-    mec = np.full(n, -1, dtype=np.int32 if n < 2 ** 31 - 1 else np.int64)   # (ids < n)
+    mec = np.full(n, -1, dtype=index_dtype(n))   # (ids < n)
     if state_ok.any():
         lab = labels[state_ok]
         uniq, first = np.unique(lab, return_index=True)

@@ -49,7 +49,7 @@ import scipy.sparse as sp
 from ltlmdp import linalg
 from ltlmdp.util import concat_ranges
 from ltlmdp.errors import InconsistencyError, SolverError
-from ltlmdp.mdp import MDP
+from ltlmdp.mdp import MDP, index_dtype
 from ltlmdp.product import Product
 
 from checker.graph import (
@@ -182,7 +182,7 @@ def _maybe_system(mdp: MDP, maybe: np.ndarray, p1: np.ndarray, mch: np.ndarray,
     lens = indptr[mch + 1] - indptr[mch]
     n_m = len(mch)
     b = np.empty(n_m)
-    it = np.int32 if max(len(m_idx), mdp.n_transitions) < 2 ** 31 - 1 else np.int64
+    it = index_dtype(max(len(m_idx), mdp.n_transitions))
     far = np.iinfo(np.int32).max   # (distances are below the number of states)
     if dist is not None:
         d32 = np.where(dist >= 0, dist, far).astype(np.int32)
@@ -285,7 +285,7 @@ def max_reachability_from(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.n
     want_policy = policy
     # (int32 during the solve when the choices fit, int64 in the result; the values are
     # made after it: two arrays per state less at the solve's peak)
-    policy = mdp.row_starts[:-1].astype(np.int32 if mdp.n_choices < 2 ** 31 - 1 else np.int64)
+    policy = mdp.row_starts[:-1].astype(index_dtype(mdp.n_choices))
     cs = mdp.choice_state
 
     if want_policy:
@@ -303,7 +303,7 @@ def max_reachability_from(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.n
         ms = np.flatnonzero(maybe)
         k = len(ms)
         # (indices in int32 when they fit: these live through the whole iteration)
-        it = np.int32 if max(n, mdp.n_choices) < 2 ** 31 - 1 else np.int64
+        it = index_dtype(max(n, mdp.n_choices))
         m_idx = np.full(n, -1, dtype=it)
         m_idx[ms] = np.arange(k, dtype=it)
         mch = np.flatnonzero(maybe[cs]).astype(it)  # choices of maybe states

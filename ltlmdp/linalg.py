@@ -209,7 +209,41 @@ def _triangular(a, comps=None) -> "TriangularSolver | None":
     return TriangularSolver(pattern, np.argsort(lab, kind="stable"))
 
 
-class TriangularSolver:
+def _permuted(a, order: np.ndarray, fmt: str):
+    """``a[order][:, order]`` as CSR (*fmt* ``"csr"``) or CSC (``"csc"``) with one copy:
+    the rows (columns) gathered in *order*, the other indices renamed to their rank in
+    it and sorted."""
+    m = sp.csr_array(a)[order] if fmt == "csr" else sp.csc_matrix(a)[:, order]
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order), dtype=order.dtype)
+    m.indices = rank[m.indices].astype(m.indices.dtype)
+    del rank
+    m.has_sorted_indices = False
+    m.sort_indices()
+    return m
+
+
+class _Reordered:
+    """A solver of ``a x = b`` that works on the unknowns of *a* in *order*:
+    ``solve(b)`` (all the callers use of SuperLU's factor object) permutes *b*, calls
+    ``_solve_ordered`` and puts the answer back in the matrix's own order."""
+
+    def __init__(self, a, order: np.ndarray) -> None:
+        self.shape = a.shape
+        self.order = order
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """``a^{-1} b``."""
+        y = self._solve_ordered(np.asarray(b, dtype=np.float64)[self.order])
+        out = np.empty_like(y)
+        out[self.order] = y
+        return out
+
+    def _solve_ordered(self, bp: np.ndarray) -> np.ndarray:   # pragma: no cover
+        raise NotImplementedError
+
+
+class TriangularSolver(_Reordered):
     """Forward substitution for a square matrix that is lower triangular once its unknowns
     are put in *order*; ``solve(b)`` is all the callers use of SuperLU's factor object.
 
@@ -220,29 +254,18 @@ class TriangularSolver:
     """
 
     def __init__(self, a, order: np.ndarray) -> None:
-        self.shape = a.shape
-        self.order = order
-        rank = np.empty_like(order)
-        rank[order] = np.arange(len(order), dtype=order.dtype)
-        lower = sp.csr_array(a)[order]                  # (a copy) rows in order ...
-        lower.indices = rank[lower.indices].astype(lower.indices.dtype)  # ... columns too
-        lower.has_sorted_indices = False
-        lower.sort_indices()
+        super().__init__(a, order)
+        lower = _permuted(a, order, "csr")
         self._inv_diag = 1.0 / lower.diagonal()
         lower.data *= np.repeat(self._inv_diag, np.diff(lower.indptr))
         lower.setdiag(1.0)   # (exactly; the entries are there, so in place)
         self._lower = lower.tocsc()   # (scipy's CSR path would zero the diagonal in place)
 
-    def solve(self, b: np.ndarray) -> np.ndarray:
-        """``a^{-1} b``."""
+    def _solve_ordered(self, bp: np.ndarray) -> np.ndarray:
         import scipy.sparse.linalg as spla
 
-        b = np.asarray(b, dtype=np.float64)
-        y = spla.spsolve_triangular(self._lower, b[self.order] * self._inv_diag, lower=True,
-                                    unit_diagonal=True, overwrite_A=True)
-        out = np.empty_like(y)
-        out[self.order] = y
-        return out
+        return spla.spsolve_triangular(self._lower, bp * self._inv_diag, lower=True,
+                                       unit_diagonal=True, overwrite_A=True)
 
 
 def _block_order(a, comps=None) -> tuple[np.ndarray, np.ndarray] | None:
@@ -283,7 +306,7 @@ def _topological_order(comps) -> np.ndarray | None:
     return np.argsort(-comps[2], kind="stable") if _small_components(comps) else None
 
 
-class TopologicalLU:
+class TopologicalLU(_Reordered):
     """One LU of a matrix whose strongly connected components are all small, with its
     unknowns in topological order of the components (*order*).
 
@@ -304,29 +327,15 @@ class TopologicalLU:
     def __init__(self, a, order: np.ndarray) -> None:
         import scipy.sparse.linalg as spla
 
-        self.shape = a.shape
-        self.order = order
-        # a[order][:, order] as CSC: the columns gathered (one copy), the rows renamed
-        ap = sp.csc_matrix(a)[:, order]
-        rank = np.empty_like(order)
-        rank[order] = np.arange(len(order), dtype=order.dtype)
-        ap.indices = rank[ap.indices].astype(ap.indices.dtype)
-        del rank
-        ap.has_sorted_indices = False
-        ap.sort_indices()
-        self._lu = spla.splu(ap, permc_spec="NATURAL", diag_pivot_thresh=0.0, relax=1,
+        super().__init__(a, order)
+        self._lu = spla.splu(_permuted(a, order, "csc"), permc_spec="NATURAL", diag_pivot_thresh=0.0, relax=1,
                              panel_size=1, options={"SymmetricMode": True})
 
-    def solve(self, b: np.ndarray) -> np.ndarray:
-        """``a^{-1} b``."""
-        b = np.asarray(b, dtype=np.float64)
-        y = self._lu.solve(b[self.order])
-        out = np.empty_like(y)
-        out[self.order] = y
-        return out
+    def _solve_ordered(self, bp: np.ndarray) -> np.ndarray:
+        return self._lu.solve(bp)
 
 
-class BlockLU:
+class BlockLU(_Reordered):
     """LU factors of a block upper-triangular permutation of a square matrix.
 
     With the unknowns in *order* (strongly connected components in topological order)
@@ -341,10 +350,9 @@ class BlockLU:
     def __init__(self, a, order: np.ndarray, cuts: np.ndarray) -> None:
         import scipy.sparse.linalg as spla
 
-        self.shape = a.shape
-        self.order = order
+        super().__init__(a, order)
         self.cuts = cuts
-        ap = sp.csr_array(a)[order][:, order]
+        ap = _permuted(a, order, "csr")
         self._rows = []
         self._lus = []
         for lo, hi in zip(cuts[:-1].tolist(), cuts[1:].tolist()):
@@ -352,19 +360,14 @@ class BlockLU:
             self._rows.append(rows)
             self._lus.append(spla.splu(sp.csc_matrix(rows[:, lo:hi])))
 
-    def solve(self, b: np.ndarray) -> np.ndarray:
-        """``a^{-1} b``."""
-        b = np.asarray(b, dtype=np.float64)
-        bp = b[self.order]
+    def _solve_ordered(self, bp: np.ndarray) -> np.ndarray:
         x = np.zeros(len(bp))
         cuts = self.cuts
         for i in range(len(self._lus) - 1, -1, -1):
             lo, hi = int(cuts[i]), int(cuts[i + 1])
             # x is 0 on this block and the earlier ones: rows @ x is the later blocks' part
             x[lo:hi] = self._lus[i].solve(bp[lo:hi] - self._rows[i] @ x)
-        out = np.empty_like(x)
-        out[self.order] = x
-        return out
+        return x
 
 
 def _iterate(a, b: np.ndarray, x0: np.ndarray | None, target: float, inner_rtol: float

@@ -260,7 +260,7 @@ def _tree_shape(model: MDP, delta: np.ndarray, letters: np.ndarray, q0: int
     if n == 0 or nq > TREE_SHAPE_MAX_AUT or len(model.initial_states) != 1 or model.initial != 0:
         return None
     succ = model.succ
-    it = np.int32 if max(n, len(succ)) < 2 ** 31 - 1 else np.int64
+    it = index_dtype(max(n, len(succ)))
     t_start = model.indptr[model.row_starts]            # each state's first transition
     g = csr_array((unit_weights(len(succ)), succ.astype(it, copy=False),
                    t_start.astype(it, copy=False)), shape=(n, n))
@@ -275,7 +275,7 @@ def _tree_shape(model: MDP, delta: np.ndarray, letters: np.ndarray, q0: int
     up[0] = 0
     m = np.ascontiguousarray(delta.astype(np.int8)[:, letters])   # (nq, n)
     m[:, 0] = q0
-    ft = np.int32 if nq * n < 2 ** 31 - 1 else np.int64
+    ft = index_dtype(nq * n)
     column = np.arange(n, dtype=ft)
     while np.any(up):
         # new m[x, t] = m[m[x, up[t]], t], gathered from m's flat array
