@@ -317,9 +317,10 @@ class TopologicalLU(_Reordered):
     a component that already has an entry in that column. With a panel of one column and
     no relaxed supernodes its working memory is a few vectors of the matrix's size,
     not the dense panels of the default settings: on consensus.6's maybe-state chain
-    (385k unknowns, 67k components, the largest 384) peak memory 49 MB and 0.10 s,
-    against 163 MB for one SuperLU with its defaults and 110 MB / 0.39 s block by block
-    (:class:`BlockLU`). The policy matrices ``I - P`` of reachability and of discounted
+    (385k unknowns, 67k components, the largest 384) the factorization alone takes
+    0.10 s and 49 MB at its peak, one SuperLU with its defaults 163 MB; the whole
+    direct solve (components, permuted copy, factors, two solves) 0.26 s and 90 MB,
+    against 0.36-0.44 s and 110 MB block by block (:class:`BlockLU`). The policy matrices ``I - P`` of reachability and of discounted
     values are nonsingular M-matrices, whose LU needs no pivoting. ``solve(b)`` is all
     the callers use of SuperLU's factor object.
     """
