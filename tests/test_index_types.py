@@ -92,7 +92,7 @@ def test_every_reader_and_the_prism_builder_give_int32(tmp_path):
 
 
 def test_the_prism_builder_buffer_widens_before_a_value_would_wrap():
-    from ltlmdp.prism.builder import _IndexBuffer
+    from ltlmdp.explore.index import IndexBuffer as _IndexBuffer
 
     b = _IndexBuffer(capacity=2)
     b.extend(np.array([0, 5]), 5)

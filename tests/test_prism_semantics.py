@@ -9,7 +9,8 @@ import pytest
 
 from ltlmdp.errors import LabelError, PrismError
 from ltlmdp.prism import build, check, expression_mask, parse_model
-from ltlmdp.prism import builder as builder_module
+from ltlmdp.explore import explorer as builder_module
+from ltlmdp.explore.index import HashIndex
 
 
 def program(text: str, consts=None):
@@ -341,7 +342,7 @@ def test_hash_index_and_chunks_give_the_same_model_as_the_dense_table(monkeypatc
 
 def test_the_hash_index_against_a_dict():
     rng = np.random.default_rng(7)
-    idx = builder_module._HashIndex(4)
+    idx = HashIndex(4)
     ref: dict[int, int] = {}
     n = 0
     for _ in range(40):

@@ -1,0 +1,957 @@
+"""The state generator of a checked PRISM program, vectorised over batches of states.
+
+:class:`PrismGenerator` implements :class:`ltlmdp.explore.StateGenerator`: the
+explorer (:mod:`ltlmdp.explore`) hands it batches of encoded states, it hands back
+their choices. For a batch:
+
+1. every command's guard is decided: the top-level atoms comparing one variable of
+   a small range with a constant (``x=3``, ``x<N``, ``b``) by one table lookup per
+   variable for all commands at once, the rest of the guard compiled into numpy code
+   (:mod:`ltlmdp.prism.compile`) and evaluated on the states the atoms allow;
+2. on the states where a command is enabled, its probabilities and assignments are
+   evaluated; probabilities are checked (finite, non-negative, summing to 1, not all
+   0) and new values against their ranges, the error naming the command, the
+   position and the state's valuation;
+3. the choices: one per enabled unlabelled command, and for each action the product
+   of the enabled commands of every module whose alphabet has it (probabilities
+   multiply, each module writes its own variables); successors are the state's key
+   with the written fields replaced (two masks per update and word);
+4. a choice's action id names its action, or ``MODULE:LINE`` for an unlabelled command.
+
+The blocks come in a fixed order: the unlabelled commands in program order, then the
+actions in program order. Labels, state rewards and action rewards are compiled
+expressions over the same columns.
+
+``init ... endinit`` is solved without enumerating the box where it can be: its
+top-level conjuncts over one variable narrow that variable's values, an equality
+``x = e`` (``e`` without ``x``) computes ``x`` from the others, and the remaining
+conjuncts are solved per group of variables they share (:func:`initial_valuations`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ltlmdp.errors import PrismError, StateLimitError
+from ltlmdp.explore import Batch, ChoiceBlock, Encoding, Expansion, LenientFailure, Variable
+from ltlmdp.mdp import ROW_SUM_TOLERANCE
+from ltlmdp.prism import ast
+from ltlmdp.prism.compile import Compiled, EvalError, compile_expr
+from ltlmdp.prism.program import CheckedCommand, Program
+from ltlmdp.util import concat_ranges
+
+__all__ = ["PrismGenerator", "initial_valuations", "INIT_ENUMERATION_LIMIT"]
+
+#: init...endinit tries at most this many valuations for one group of variables
+INIT_ENUMERATION_LIMIT = 1 << 28
+#: a variable's values are listed (to narrow them by its conjuncts) up to this many
+_DOMAIN_LIMIT = 1 << 24
+_STEP = 1 << 20
+
+
+# ----------------------------------------------------------------- commands
+@dataclass
+class _Cmd:
+    index: int
+    module: int
+    action: int            # index into the program's actions, -1 for []
+    name_id: int           # index into the generator's action names
+    guard: Compiled
+    probs: list[Compiled]
+    assigns: list[list[tuple[int, Compiled]]]
+    clear: np.ndarray      # (n_updates, *tail) int64: the fields each update writes
+    uses: tuple[int, ...]  # variables read by the probabilities and assignments
+    source: CheckedCommand
+    residual: Compiled | None   # the part of the guard the tables do not decide
+    never: bool                 # the guard is false
+
+
+_OPS = {"<": np.less, "<=": np.less_equal, ">": np.greater, ">=": np.greater_equal,
+        "=": np.equal, "!=": np.not_equal}
+_FLIP = {"<": ">", "<=": ">=", ">": "<", ">=": "<=", "=": "=", "!=": "!="}
+
+
+def _atom(e: ast.Expr, var_index: dict[str, int]) -> tuple[int, str, int] | None:
+    """``(variable, op, constant)`` if *e* compares one variable with a constant."""
+    if isinstance(e, ast.Ident) and e.name in var_index:
+        return var_index[e.name], "=", 1
+    if isinstance(e, ast.Unary) and e.op == "!" and isinstance(e.operand, ast.Ident):
+        return var_index[e.operand.name], "=", 0
+    if isinstance(e, ast.Binary) and e.op in _FLIP:
+        a, b, op = e.left, e.right, e.op
+        if isinstance(a, ast.Literal) and isinstance(b, ast.Ident):
+            a, b, op = b, a, _FLIP[op]
+        if isinstance(a, ast.Ident) and isinstance(b, ast.Literal) and not isinstance(b.value, bool):
+            return var_index[a.name], op, b.value
+        if isinstance(a, ast.Ident) and isinstance(b, ast.Literal) and op in ("=", "!="):
+            return var_index[a.name], op, int(b.value)
+    return None
+
+
+def _conjuncts(e: ast.Expr) -> list[ast.Expr]:
+    """The top-level conjuncts of *e*, left to right."""
+    out, stack = [], [e]
+    while stack:
+        x = stack.pop()
+        if isinstance(x, ast.Binary) and x.op == "&":
+            stack += [x.right, x.left]
+        else:
+            out.append(x)
+    return out
+
+
+def _split_guard(guard: ast.Expr, var_index: dict[str, int], small: Callable[[int], bool]
+                 ) -> tuple[list[tuple[int, str, int]], ast.Expr | None]:
+    """The top-level conjuncts of *guard* that compare one variable of a small range with a
+    constant (``x=3``, ``x<N``, ``b``, ``!b``), and the rest of the guard (None: nothing left)."""
+    atoms: list[tuple[int, str, int]] = []
+    rest: list[ast.Expr] = []
+    for e in _conjuncts(guard):
+        atom = _atom(e, var_index)
+        if atom is not None and small(atom[0]):
+            atoms.append(atom)
+        elif not (isinstance(e, ast.Literal) and e.value is True):
+            rest.append(e)
+    residual = None
+    for e in rest:
+        residual = e if residual is None else ast.Binary("&", residual, e, e.pos)
+    return atoms, residual
+
+
+class _GuardTables:
+    """Every command's guard atoms (variable vs constant), decided for a whole batch at once.
+
+    For each variable that occurs in an atom, a table maps each of its values to a
+    bit set of the commands whose atoms on it the value satisfies (commands without
+    an atom on it: always). A batch's states then get the bit set of the commands
+    their atoms allow by one lookup and AND per variable, and the enabled
+    (state, command) pairs come out of one ``unpackbits`` and ``nonzero``.
+    """
+
+    MAX_RANGE = 1 << 12
+
+    def __init__(self, enc: Encoding, atoms: list[list[tuple[int, str, int]]],
+                 never: list[bool]) -> None:
+        n = len(atoms)
+        self.n = n
+        self.words = max(1, (n + 63) // 64)
+        self.enc = enc
+        full = np.full(self.words, np.uint64(0xFFFFFFFFFFFFFFFF))
+        for c in range(n, self.words * 64):                  # bits past the last command
+            full[c // 64] &= ~np.uint64(1 << (c % 64))
+        for c, nev in enumerate(never):
+            if nev:
+                full[c // 64] &= ~np.uint64(1 << (c % 64))
+        self.start = full
+        self.tables: dict[int, np.ndarray] = {}
+        for c, cons in enumerate(atoms):
+            for var, op, k in cons:
+                lo, hi = int(enc.low[var]), int(enc.high[var])
+                t = self.tables.get(var)
+                if t is None:
+                    t = self.tables[var] = np.tile(np.full(self.words, np.uint64(0xFFFFFFFFFFFFFFFF)),
+                                                   (hi - lo + 1, 1))
+                values = np.arange(lo, hi + 1)
+                fails = ~_OPS[op](values, k)
+                t[fails, c // 64] &= ~np.uint64(1 << (c % 64))
+
+    def enabled(self, batch: Batch) -> list[np.ndarray | None]:
+        """Per command, the sorted batch states its atoms allow (None: none)."""
+        n_states = len(batch)
+        bits = np.empty((n_states, self.words), dtype=np.uint64)
+        bits[:] = self.start
+        v = batch.columns
+        for var, table in self.tables.items():
+            bits &= table[v.raw(var)]
+        flags = np.unpackbits(bits.view(np.uint8), axis=1, bitorder="little")
+        # command-major, so that nonzero lists each command's states in order
+        cmd, state = np.nonzero(np.ascontiguousarray(flags[:, : self.n].T))
+        counts = np.bincount(cmd, minlength=self.n)
+        out: list[np.ndarray | None] = [None] * self.n
+        ends = np.cumsum(counts)
+        for c in np.flatnonzero(counts).tolist():
+            out[c] = state[ends[c] - counts[c]: ends[c]]
+        return out
+
+
+def _gather(v, uses: Sequence[int], idx: np.ndarray) -> list:
+    """The columns *uses* of *v* at the states *idx* (the others None)."""
+    out: list = [None] * len(v)
+    for i in uses:
+        out[i] = v[i][idx]
+    return out
+
+
+@dataclass
+class _Flat:
+    """See :meth:`PrismGenerator._flat_tables`."""
+
+    nup: np.ndarray
+    pbase: np.ndarray
+    pstride: np.ndarray
+    ppos: np.ndarray
+    sbase: np.ndarray
+    sstride: np.ndarray
+    spos: np.ndarray
+    cbase: np.ndarray
+    P: np.ndarray | None
+    S: np.ndarray | None
+    C: np.ndarray | None
+
+
+@dataclass
+class _Enabled:
+    """A command evaluated on a batch: where it is enabled, and each update's values."""
+
+    states: np.ndarray     # batch indices, sorted
+    prob: np.ndarray       # (n_updates, n) float64, or (n_updates, 1) if the same for all
+    setbits: np.ndarray    # (n_updates, n or 1, *tail) int64: the written fields' new values
+
+
+class PrismGenerator:
+    """The :class:`~ltlmdp.explore.StateGenerator` of a checked :class:`Program`.
+
+    Parameters
+    ----------
+    program :
+        From :func:`ltlmdp.prism.program.check`.
+    rewards :
+        Whether to provide the program's reward structures.
+    """
+
+    def __init__(self, program: Program, *, rewards: bool = True) -> None:
+        self.p = program
+        self.source = program.source
+        self.kind = program.kind
+        for v in program.variables:
+            if (v.high - v.low).bit_length() > 62:
+                raise program.error(f"variable {v.name!r} has the range [{v.low}..{v.high}], "
+                                    "wider than 2^62 values (expected a smaller range)", v.pos)
+        self.encoding = enc = Encoding([Variable(v.name, v.low, v.high, v.is_bool)
+                                        for v in program.variables])
+        self.words = enc.words
+        # keys inside the generator: 1-d (one word) or rows of words; `tail` is the word axis
+        self.tail: tuple[int, ...] = () if enc.words == 1 else (enc.words,)
+        vi = program.var_index
+        vt = [v.type for v in program.variables]
+        self.var_index, self.var_types = vi, vt
+        self.action_names: list[str] = list(program.actions)
+        self.cmds: list[_Cmd] = []
+        all_atoms: list[list[tuple[int, str, int]]] = []
+        for ci, c in enumerate(program.commands):
+            if c.action is None:
+                line = c.pos.line if c.pos else ci
+                name = f"{program.modules[c.module]}:{line}"
+                while name in self.action_names[: len(program.actions)]:
+                    name += "'"
+                name_id = len(self.action_names)
+                self.action_names.append(name)
+                action = -1
+            else:
+                action = program.actions.index(c.action)
+                name_id = action
+            probs, assigns, clear, uses = [], [], [], set()
+            for u in c.updates:
+                cp = compile_expr(u.prob, vi, vt)
+                probs.append(cp)
+                uses.update(cp.uses)
+                row = []
+                for var, e, _ in u.assignments:
+                    ce = compile_expr(e, vi, vt)
+                    uses.update(ce.uses)
+                    row.append((var, ce))
+                assigns.append(row)
+                clear.append(enc.word_masks([var for var, _, _ in u.assignments]))
+            small = lambda var: int(enc.high[var] - enc.low[var]) < _GuardTables.MAX_RANGE  # noqa: E731
+            atoms, rest = _split_guard(c.guard, vi, small)
+            never = isinstance(c.guard, ast.Literal) and c.guard.value is False
+            all_atoms.append([] if never else atoms)
+            self.cmds.append(_Cmd(ci, c.module, action, name_id, compile_expr(c.guard, vi, vt),
+                                  probs, assigns,
+                                  np.array(clear, dtype=np.int64).reshape((len(c.updates), *self.tail)),
+                                  tuple(sorted(uses)), c,
+                                  None if rest is None or never else compile_expr(rest, vi, vt), never))
+        with np.errstate(all="ignore"):
+            for cmd in self.cmds:
+                self._static(cmd)
+        self.tables = _GuardTables(enc, all_atoms, [c.never for c in self.cmds])
+        self.unlabelled = [c for c in self.cmds if c.action < 0]
+        # per action: for each module in its alphabet, that module's commands with the action
+        self.sync: list[tuple[int, list[np.ndarray]]] = []   # command indices per module
+        for ai, a in enumerate(program.actions):
+            per_module = [[c for c in self.cmds if c.action == ai and c.module == mi]
+                          for mi, alpha in enumerate(program.alphabets) if a in alpha]
+            self.sync.append((ai, [np.array([c.index for c in cmds], dtype=np.int64)
+                                   for cmds in per_module]))
+        # (module, action) slot of each labelled command, to skip actions cheaply per batch
+        n_act = max(len(program.actions), 1)
+        self.n_slots = len(program.modules) * n_act
+        self.cmd_slot = np.array([c.module * n_act + c.action if c.action >= 0 else self.n_slots
+                                  for c in self.cmds], dtype=np.int64)
+        self.action_slots = [np.array([mi * n_act + ai for mi, alpha in enumerate(program.alphabets)
+                                       if a in alpha], dtype=np.int64)
+                             for ai, a in enumerate(program.actions)]
+        self.label_names = tuple(program.labels)
+        self._label_fns = {name: compile_expr(e, vi, vt) for name, e in program.labels.items()}
+        self.reward_exprs = self._compile_rewards() if rewards else []
+        self.state_reward_names = tuple(r[0] for r in self.reward_exprs if r[1])
+        self.action_reward_names = tuple(r[0] for r in self.reward_exprs if r[2])
+        defs = {name: str(val).lower() if isinstance(val, bool) else repr(val)
+                for name, val in program.constants.items()}
+        defs.update({name: str(e) for name, e in program.formulas.items()})
+        self.definitions = defs
+        self._lenient = False
+        self._bad: np.ndarray | None = None
+
+    # ------------------------------------------------------------- errors
+    def error(self, message: str) -> PrismError:
+        return PrismError(message, source=self.p.source)
+
+    def _fail(self, cmd: _Cmd | None, message: str, pos: ast.Pos | None,
+              key: np.ndarray | None) -> PrismError:
+        what = f"{cmd.source.describe(self.p)}: " if cmd is not None else ""
+        where = f" in state ({self.encoding.describe(key)})" if key is not None else ""
+        return self.p.error(what + message + where, pos if pos is not None else
+                            (cmd.source.pos if cmd is not None else None))
+
+    def _mark(self, states: np.ndarray) -> None:
+        """Lenient expansion: the batch states *states* break the semantics."""
+        self._bad[states] = True
+
+    def _eval(self, f: Compiled, v, n: int, cmd: _Cmd, keys: np.ndarray,
+              where: np.ndarray) -> np.ndarray:
+        """``f`` over a batch of *n* states (``where``: their batch indices), as an array."""
+        try:
+            out = f(v)
+        except EvalError as exc:
+            if exc.index is not None and len(where):
+                if self._lenient:
+                    raise LenientFailure(int(where[exc.index])) from None
+                raise self._fail(cmd, exc.message, exc.pos, keys[where[exc.index]]) from None
+            if self._lenient:
+                raise LenientFailure(int(where[0])) from None
+            raise self._fail(cmd, exc.message, exc.pos, None) from None
+        if not isinstance(out, np.ndarray) or out.ndim == 0:
+            return np.full(n, out)
+        return out
+
+    # ----------------------------------------------------------- per command
+    def _static(self, cmd: _Cmd) -> None:
+        """Precompute what does not depend on the state: constant probabilities and values.
+
+        A constant that breaks the semantics (probabilities not summing to 1, a value out
+        of range) is reported when the command is first enabled in a reachable state.
+        """
+        enc = self.encoding
+        r = len(cmd.probs)
+        cmd.const_prob = np.array([f.fn(()) if f.constant else np.nan for f in cmd.probs])
+        cmd.prob_dynamic = [j for j, f in enumerate(cmd.probs) if not f.constant]
+        cmd.const_set = np.zeros((r, *self.tail), dtype=np.int64)
+        cmd.dyn_assigns = []
+        cmd.static_error = None
+        for j, row in enumerate(cmd.assigns):
+            dyn = []
+            for k, (var, f) in enumerate(row):
+                if f.constant:
+                    val = int(f.fn(()))
+                    lo, hi = int(enc.low[var]), int(enc.high[var])
+                    if not lo <= val <= hi and cmd.static_error is None:
+                        cmd.static_error = (f"the update sets {self.p.variables[var].name!r} to {val}, "
+                                            f"outside its range [{lo}..{hi}]",
+                                            cmd.source.updates[j].assignments[k][2])
+                    if lo <= val <= hi:
+                        at = (j, enc.word[var]) if self.tail else j
+                        cmd.const_set[at] |= (val - lo) << int(enc.shift[var])
+                else:
+                    dyn.append((k, var, f))
+            cmd.dyn_assigns.append(dyn)
+        cmd.all_static = not cmd.prob_dynamic and not any(cmd.dyn_assigns)
+        if not cmd.prob_dynamic:
+            p = cmd.const_prob
+            msg = self._prob_problem(p[:, None])
+            if msg is not None and cmd.static_error is None:
+                cmd.static_error = (msg[0], cmd.source.updates[msg[1]].pos if msg[1] is not None
+                                    else cmd.source.pos)
+        cmd.prob_col = cmd.const_prob[:, None]
+        cmd.set_col = cmd.const_set[:, None]
+
+    @staticmethod
+    def _prob_problem(prob: np.ndarray) -> tuple[str, int | None, int] | None:
+        """(message, update, state index) of the first problem of *prob* (updates x states), or None."""
+        bad = ~np.isfinite(prob) | (prob < 0)
+        if bad.any():
+            j, i = np.argwhere(bad)[0]
+            return (f"probability {float(prob[j, i])!r} of update {j + 1} (expected a finite "
+                    "number >= 0)", int(j), int(i))
+        total = prob.sum(axis=0)
+        off = np.abs(total - 1.0) > ROW_SUM_TOLERANCE
+        if off.any():
+            i = int(np.flatnonzero(off)[0])
+            if total[i] == 0:
+                return "every update has probability 0 (expected probabilities summing to 1)", None, i
+            return (f"the probabilities sum to {float(total[i]):.12g} (expected 1 within "
+                    f"{ROW_SUM_TOLERANCE:g})"), None, i
+        return None
+
+    @staticmethod
+    def _prob_bad(prob: np.ndarray) -> np.ndarray:
+        """The states (columns) of *prob* (updates x states) whose probabilities break the rules."""
+        with np.errstate(invalid="ignore"):
+            bad = (~np.isfinite(prob) | (prob < 0)).any(axis=0)
+            return bad | (np.abs(prob.sum(axis=0) - 1.0) > ROW_SUM_TOLERANCE)
+
+    def _enable(self, cmd: _Cmd, v, keys: np.ndarray, allowed: np.ndarray) -> _Enabled | None:
+        """*cmd* on the states *allowed* by its guard's atoms (batch indices, sorted)."""
+        n_all = len(keys)
+        states = allowed
+        if cmd.residual is not None:   # the rest of the guard, on those states only
+            sub = v if len(states) == n_all else _gather(v, cmd.residual.uses, states)
+            g = self._eval(cmd.residual, sub, len(states), cmd, keys, states)
+            states = states[g]
+        n = len(states)
+        if n == 0:
+            return None
+        if cmd.static_error is not None:
+            if self._lenient:
+                self._mark(states)
+                return None
+            msg, pos = cmd.static_error
+            raise self._fail(cmd, msg, pos, keys[states[0]])
+        r = len(cmd.probs)
+        if cmd.all_static:  # (updates, 1): the same for every state
+            return _Enabled(states, cmd.prob_col, cmd.set_col)
+        sub = v if n == n_all else _gather(v, cmd.uses, states)
+        enc = self.encoding
+        prob = np.empty((r, n), dtype=np.float64)
+        prob[:] = cmd.prob_col
+        for j in cmd.prob_dynamic:
+            prob[j] = self._eval(cmd.probs[j], sub, n, cmd, keys, states)
+        setbits = np.empty((r, n, *self.tail), dtype=np.int64)
+        setbits[:] = cmd.set_col
+        for j, dyn in enumerate(cmd.dyn_assigns):
+            for k, var, f in dyn:
+                val = self._eval(f, sub, n, cmd, keys, states).astype(np.int64)
+                lo, hi = enc.low[var], enc.high[var]
+                bad = (val < lo) | (val > hi)
+                if bad.any():
+                    if not self._lenient:
+                        i = int(np.flatnonzero(bad)[0])
+                        raise self._fail(cmd, f"the update sets {self.p.variables[var].name!r} to "
+                                         f"{int(val[i])}, outside its range [{lo}..{hi}]",
+                                         cmd.source.updates[j].assignments[k][2], keys[states[i]])
+                    self._mark(states[bad])
+                    val = np.where(bad, lo, val)
+                at = (j, slice(None), enc.word[var]) if self.tail else j
+                setbits[at] |= (val - lo) << enc.shift[var]
+        if cmd.prob_dynamic:
+            if self._lenient:
+                bad = self._prob_bad(prob)
+                if bad.any():
+                    self._mark(states[bad])
+            else:
+                problem = self._prob_problem(prob)
+                if problem is not None:
+                    msg, j, i = problem
+                    pos = cmd.source.updates[j].pos if j is not None else cmd.source.pos
+                    raise self._fail(cmd, msg, pos, keys[states[i]])
+        return _Enabled(states, prob, setbits)
+
+    # ------------------------------------------------------------- expand
+    def expand(self, batch: Batch, *, lenient: bool = False) -> Expansion:
+        """The choices of the states of *batch*: one block per unlabelled command and per action."""
+        keys, v = batch.keys, batch.columns
+        self._lenient = lenient
+        self._bad = np.zeros(len(batch), dtype=bool) if lenient else None
+        try:
+            blocks = self._blocks(batch, keys, v)
+        finally:
+            self._lenient = False
+        bad, self._bad = self._bad, None
+        if bad is None or not bad.any():
+            return Expansion(blocks, None if bad is None else bad)
+        kept = []
+        for b in blocks:    # drop the choices of states that break the semantics
+            keep = ~bad[b.state]
+            if keep.all():
+                kept.append(b)
+            elif keep.any():
+                kept.append(b.take(keep))
+        return Expansion(kept, bad)
+
+    def _block(self, state: np.ndarray, action, K: np.ndarray, P: np.ndarray) -> ChoiceBlock:
+        """A padded block from the generator's keys *K* (``(n, w, *tail)``)."""
+        return ChoiceBlock.padded(state, action, K if self.tail else K[..., None], P)
+
+    def _blocks(self, batch: Batch, keys: np.ndarray, v) -> list[ChoiceBlock]:
+        if not self.tail:
+            keys = keys[:, 0]
+        enabled: dict[int, _Enabled] = {}
+        self._flat = None
+        allowed = self.tables.enabled(batch)
+        with np.errstate(all="ignore"):
+            for cmd in self.cmds:
+                if allowed[cmd.index] is None:
+                    continue
+                en = self._enable(cmd, v, keys, allowed[cmd.index])
+                if en is not None:
+                    enabled[cmd.index] = en
+        blocks = []
+        for cmd in self.unlabelled:
+            en = enabled.get(cmd.index)
+            if en is None:
+                continue
+            n, r = len(en.states), len(cmd.probs)
+            t_key = (keys[en.states][:, None] & ~cmd.clear[None]) | np.swapaxes(en.setbits, 0, 1)
+            blocks.append(self._block(en.states, cmd.name_id, t_key, np.broadcast_to(en.prob.T, (n, r))))
+        if self.sync and enabled:
+            on = np.fromiter(enabled, dtype=np.int64, count=len(enabled))
+            slots = self.cmd_slot[on]
+            count = np.bincount(slots, minlength=self.n_slots + 1)
+            owner = np.zeros(self.n_slots + 1, dtype=np.int64)
+            owner[slots] = on                           # the command of a slot with one
+            is_on = np.zeros(len(self.cmds), dtype=bool)
+            is_on[on] = True
+            for ai, per_module in self.sync:
+                c = count[self.action_slots[ai]]
+                if not c.all():
+                    continue                            # some module has no enabled [a] command
+                if (c == 1).all():
+                    cmds = [self.cmds[i] for i in owner[self.action_slots[ai]].tolist()]
+                    block = self._synchronise_single(ai, cmds, enabled, keys)
+                else:
+                    block = self._synchronise(ai, [[self.cmds[i] for i in idx[is_on[idx]].tolist()]
+                                                   for idx in per_module], enabled, keys)
+                if block is not None:
+                    blocks.append(block)
+        return blocks
+
+    def _synchronise(self, ai: int, on: list[list[_Cmd]], enabled: dict[int, _Enabled],
+                     keys: np.ndarray) -> ChoiceBlock | None:
+        """The choices of action *ai*: every combination of the modules' enabled commands
+        (*on*: each module's enabled commands with the action), with their transitions (the
+        product of the commands' updates)."""
+        n_states = len(keys)
+        parts = []
+        for here in on:
+            if len(here) == 1:
+                en = enabled[here[0].index]
+                parts.append((en.states, np.full(len(en.states), here[0].index),
+                              np.arange(len(en.states))))
+                continue
+            s = np.concatenate([enabled[c.index].states for c in here])
+            ci = np.concatenate([np.full(len(enabled[c.index].states), c.index) for c in here])
+            po = np.concatenate([np.arange(len(enabled[c.index].states)) for c in here])
+            order = np.argsort(s, kind="stable")
+            parts.append((s[order], ci[order], po[order]))
+        # the states where every module has an enabled command
+        if len(parts) == 1:
+            src, cols = parts[0][0], [(parts[0][1], parts[0][2])]
+        else:
+            counts = [np.bincount(p_[0], minlength=n_states) for p_ in parts]
+            ok = np.logical_and.reduce([c > 0 for c in counts])
+            if not ok.any():
+                return None
+            s0, c0, p0 = parts[0]
+            keep = ok[s0]
+            src = s0[keep]
+            cols = [(c0[keep], p0[keep])]
+            for (s, c, p_), cnt in zip(parts[1:], counts[1:]):
+                starts = np.cumsum(cnt) - cnt
+                reps = cnt[src]
+                pick = concat_ranges(starts[src], reps)
+                src = np.repeat(src, reps)
+                cols = [(np.repeat(cc, reps), np.repeat(pp, reps)) for cc, pp in cols]
+                cols.append((c[pick], p_[pick]))
+        n = len(src)
+        # transitions: each module's command branches over its updates; the updates of all
+        # enabled commands come from flat tables, so there is no loop over commands here
+        ft = self._flat_tables(enabled)
+        t_choice = np.arange(n)
+        t_key = keys[src]
+        t_prob = np.ones(n)
+        for cmd_idx, pos in cols:
+            c = cmd_idx[t_choice]
+            p_ = pos[t_choice]
+            r = ft.nup[c]
+            first = np.cumsum(r) - r
+            j = np.arange(int(r.sum())) - np.repeat(first, r)
+            c = np.repeat(c, r)
+            p_ = np.repeat(p_, r)
+            t_choice = np.repeat(t_choice, r)
+            fp = ft.pbase[c] + j * ft.pstride[c] + p_ * ft.ppos[c]
+            fs = ft.sbase[c] + j * ft.sstride[c] + p_ * ft.spos[c]
+            t_key = (np.repeat(t_key, r, axis=0) & ~ft.C[ft.cbase[c] + j]) | ft.S[fs]
+            t_prob = np.repeat(t_prob, r) * ft.P[fp]
+        # the transitions are grouped by choice (t_choice does not decrease)
+        return ChoiceBlock(src, np.full(n, ai, dtype=np.int32), np.bincount(t_choice, minlength=n),
+                           t_key if self.tail else t_key[:, None], t_prob)
+
+    def _flat_tables(self, enabled: dict[int, _Enabled]) -> _Flat:
+        """The updates of every enabled command in flat arrays (made once per batch).
+
+        Update ``j`` of command ``c`` at its enabled state number ``p`` has probability
+        ``P[pbase[c] + j * pstride[c] + p * ppos[c]]`` (a command whose probabilities do not
+        depend on the state stores one column: ``ppos = 0``), new fields ``S[...]`` (a row
+        of words) likewise, and clears the fields ``C[cbase[c] + j]``.
+        """
+        if self._flat is not None:
+            return self._flat
+        m = len(self.cmds)
+        tail = self.tail
+        ft = _Flat(*(np.zeros(m, dtype=np.int64) for _ in range(8)), P=None, S=None, C=None)
+        ps, ss, cs = [], [], []
+        po = so = co = 0
+        for c, en in enabled.items():
+            cmd = self.cmds[c]
+            if cmd.action < 0:
+                continue
+            r = len(cmd.probs)
+            ft.nup[c] = r
+            ft.pbase[c], ft.pstride[c], ft.ppos[c] = po, en.prob.shape[1], int(en.prob.shape[1] > 1)
+            ft.sbase[c], ft.sstride[c], ft.spos[c] = so, en.setbits.shape[1], int(en.setbits.shape[1] > 1)
+            ft.cbase[c] = co
+            ps.append(en.prob.ravel())
+            ss.append(en.setbits.reshape((-1, *tail)))
+            cs.append(cmd.clear)
+            po, so, co = po + en.prob.size, so + en.setbits.shape[0] * en.setbits.shape[1], co + r
+        ft.P = np.concatenate(ps) if ps else np.zeros(0)
+        ft.S = np.concatenate(ss) if ss else np.zeros((0, *tail), dtype=np.int64)
+        ft.C = np.concatenate(cs) if cs else np.zeros((0, *tail), dtype=np.int64)
+        self._flat = ft
+        return ft
+
+    def _synchronise_single(self, ai: int, cmds: list[_Cmd], enabled: dict[int, _Enabled],
+                            keys: np.ndarray) -> ChoiceBlock | None:
+        """:meth:`_synchronise` when each module has one enabled command with the action: one
+        choice per state where all are enabled, its entries the product of the updates."""
+        ens = [enabled[c.index] for c in cmds]
+        src = ens[0].states
+        for en in ens[1:]:
+            src = np.intersect1d(src, en.states, assume_unique=True)
+            if not len(src):
+                return None
+        n = len(src)
+        K = keys[src][:, None]
+        P = np.ones((n, 1))
+        for cmd, en in zip(cmds, ens):
+            pos = np.searchsorted(en.states, src)
+            sb = en.setbits if en.setbits.shape[1] == 1 else en.setbits[:, pos]   # (r, n or 1, *tail)
+            pr = en.prob if en.prob.shape[1] == 1 else en.prob[:, pos]
+            K = ((K[:, :, None] & ~cmd.clear[None, None])
+                 | np.swapaxes(sb, 0, 1)[:, None]).reshape((n, -1, *self.tail))
+            P = (P[:, :, None] * pr.T[:, None, :]).reshape(n, -1)
+        return self._block(src, ai, K, P)
+
+    # ----------------------------------------------------- labels and rewards
+    def _compile_rewards(self):
+        out = []
+        vi, vt = self.var_index, self.var_types
+        for rm in self.p.rewards:
+            state = [(compile_expr(g, vi, vt), compile_expr(val, vi, vt)) for g, val, _ in rm.state_items]
+            action = [(a, compile_expr(g, vi, vt), compile_expr(val, vi, vt)) for a, g, val, _ in rm.action_items]
+            out.append((rm.name, state, action))
+        return out
+
+    def labels(self, batch: Batch) -> dict[str, np.ndarray]:
+        v, F = batch.columns, len(batch)
+        out = {}
+        with np.errstate(all="ignore"):
+            for name, f in self._label_fns.items():
+                try:
+                    out[name] = np.broadcast_to(np.asarray(f(v), dtype=bool), (F,))
+                except EvalError as exc:
+                    k = batch.keys[exc.index] if exc.index is not None else None
+                    raise self._fail(None, f'label "{name}": {exc.message}', exc.pos, k) from None
+        return out
+
+    def state_rewards(self, batch: Batch) -> dict[str, np.ndarray]:
+        v, F = batch.columns, len(batch)
+        out = {}
+        with np.errstate(all="ignore"):
+            for rname, sitems, _ in self.reward_exprs:
+                if not sitems:
+                    continue
+                total = np.zeros(F)
+                for g, val in sitems:
+                    try:
+                        gv = np.broadcast_to(np.asarray(g(v), dtype=bool), (F,))
+                        total += np.where(gv, np.broadcast_to(val(v), (F,)), 0.0)
+                    except EvalError as exc:
+                        k = batch.keys[exc.index] if exc.index is not None else None
+                        raise self._fail(None, f"rewards {rname!r}: {exc.message}", exc.pos, k) from None
+                out[rname] = total
+        return out
+
+    def action_rewards(self, batch: Batch, state: np.ndarray, action: np.ndarray) -> dict[str, np.ndarray]:
+        """Action rewards of each choice (by its action) at its state."""
+        n = len(state)
+        cols = batch.columns
+        v = [None] * len(cols)
+        uses = {i for _, _, items in self.reward_exprs for _, g, val in items for i in (*g.uses, *val.uses)}
+        for i in uses:
+            v[i] = cols[i][state]
+        n_actions = len(self.p.actions)
+        out = {}
+        with np.errstate(all="ignore"):
+            for rname, _, items in self.reward_exprs:
+                if not items:
+                    continue
+                total = np.zeros(n)
+                for act, g, val in items:
+                    match = action >= n_actions if act is None else action == self.p.actions.index(act)
+                    if not match.any():
+                        continue
+                    try:
+                        gv = np.broadcast_to(np.asarray(g(v), dtype=bool), (n,))
+                        hit = match & gv
+                        if hit.any():
+                            total += np.where(hit, np.broadcast_to(val(v), (n,)), 0.0)
+                    except EvalError as exc:
+                        k = batch.keys[state[exc.index]] if exc.index is not None else None
+                        raise self._fail(None, f"rewards {rname!r}: {exc.message}", exc.pos, k) from None
+                out[rname] = total
+        return out
+
+    # ------------------------------------------------------- initial states
+    def initial_states(self, limit: int) -> np.ndarray:
+        p, enc = self.p, self.encoding
+        if p.init is None:
+            return enc.encode([np.array([v.init]) for v in p.variables], 1)
+        cols = initial_valuations(p, limit)
+        return enc.encode(cols, len(cols[0]) if cols else 1)
+
+
+# ------------------------------------------------------------ init...endinit
+class _Domain:
+    """The values a variable may still take: an interval ``lo..hi`` or a sorted array."""
+
+    def __init__(self, lo: int, hi: int) -> None:
+        self.lo, self.hi = lo, hi
+        self.values: np.ndarray | None = None
+
+    @property
+    def size(self) -> int:
+        return len(self.values) if self.values is not None else max(self.hi - self.lo + 1, 0)
+
+    def array(self) -> np.ndarray:
+        if self.values is not None:
+            return self.values
+        return np.arange(self.lo, self.hi + 1, dtype=np.int64)
+
+    def restrict(self, keep: np.ndarray) -> None:
+        """Keep the values of :meth:`array` where *keep* holds."""
+        self.values = self.array()[keep]
+
+    def bound(self, op: str, k) -> bool:
+        """Narrow the interval by ``x op k``; False if it is no interval bound."""
+        if self.values is not None:
+            return False
+        import math
+
+        if op in ("<", "<="):
+            kk = math.floor(k) if op == "<=" else math.ceil(k) - 1
+            self.hi = min(self.hi, int(kk))
+        elif op in (">", ">="):
+            kk = math.ceil(k) if op == ">=" else math.floor(k) + 1
+            self.lo = max(self.lo, int(kk))
+        elif op == "=":
+            if k != int(k):
+                self.lo, self.hi = 1, 0
+            else:
+                self.lo, self.hi = max(self.lo, int(k)), min(self.hi, int(k))
+        else:
+            return False
+        return True
+
+    def contains(self, x: np.ndarray) -> np.ndarray:
+        if self.values is not None:
+            return np.isin(x, self.values)
+        return (x >= self.lo) & (x <= self.hi)
+
+
+def initial_valuations(program: Program, limit: int) -> list[np.ndarray]:
+    """The solutions of the program's ``init...endinit`` expression, one column per
+    variable (Booleans as 0/1), in lexicographic order of the valuations.
+
+    The expression's top-level conjuncts over one variable narrow its values (an
+    interval for a comparison with a constant, else by evaluating the conjunct on the
+    values); a conjunct ``x = e`` with ``e`` free of ``x`` computes ``x``; the other
+    conjuncts are solved by enumeration, per group of variables they connect. A group
+    whose enumeration would try more than :data:`INIT_ENUMERATION_LIMIT` valuations,
+    and more solutions than *limit*, are errors naming the file and line.
+    """
+    p = program
+    e = p.init
+    vs = p.variables
+    vi = p.var_index
+    vt = [v.type for v in vs]
+    n = len(vs)
+
+    def fail(message: str) -> PrismError:
+        return p.error(message, e.pos)
+
+    def evaluate(f: Compiled, cols: list, size: int) -> np.ndarray:
+        with np.errstate(all="ignore"):
+            try:
+                out = f(cols)
+            except EvalError as exc:
+                raise p.error(exc.message, exc.pos) from None
+        return np.broadcast_to(np.asarray(out, dtype=bool), (size,))
+
+    def var_cols(i: int, values: np.ndarray) -> np.ndarray:
+        return values.astype(bool) if vs[i].is_bool else values
+
+    dom = [_Domain(v.low, v.high) for v in vs]
+    rest: list[tuple[ast.Expr, tuple[int, ...]]] = []
+    none = fail("no valuation satisfies the init...endinit expression (expected at least one "
+                "initial state)")
+    for c in _conjuncts(e):
+        if isinstance(c, ast.Literal):
+            if c.value is False:
+                raise none
+            continue
+        used = tuple(sorted({vi[x.name] for x in ast.identifiers(c)}))
+        if len(used) == 1:
+            i = used[0]
+            atom = _atom(c, vi)
+            if atom is not None and dom[i].bound(atom[1], atom[2]):
+                continue
+            if dom[i].size <= _DOMAIN_LIMIT:
+                vals = dom[i].array()
+                cols: list = [None] * n
+                cols[i] = var_cols(i, vals)
+                dom[i].restrict(evaluate(compile_expr(c, vi, vt), cols, len(vals)))
+                continue
+        rest.append((c, used))
+    if any(d.size == 0 for d in dom):
+        raise none
+    # equalities x = e that compute x from other variables (no cycles)
+    defined: dict[int, tuple[Compiled, tuple[int, ...]]] = {}
+    constraints: list[tuple[ast.Expr, tuple[int, ...]]] = []
+
+    def depends(i: int, on: int, seen: set[int]) -> bool:
+        if i == on:
+            return True
+        if i in seen or i not in defined:
+            return False
+        seen.add(i)
+        return any(depends(j, on, seen) for j in defined[i][1])
+
+    for c, used in rest:
+        target = None
+        if isinstance(c, ast.Binary) and c.op in ("=", "<=>"):
+            for lhs, rhs in ((c.left, c.right), (c.right, c.left)):
+                if isinstance(lhs, ast.Ident) and lhs.name in vi:
+                    x = vi[lhs.name]
+                    others = tuple(sorted({vi[y.name] for y in ast.identifiers(rhs)}))
+                    if x not in others and x not in defined and not any(
+                            depends(j, x, set()) for j in others):
+                        target = (x, rhs, others)
+                        break
+        if target is not None:
+            x, rhs, others = target
+            defined[x] = (compile_expr(rhs, vi, vt), others)
+        else:
+            constraints.append((c, used))
+    # groups of variables connected by constraints or definitions
+    parent = list(range(n))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for _, used in constraints:
+        for j in used[1:]:
+            parent[find(j)] = find(used[0])
+    for x, (_, others) in defined.items():
+        for j in others:
+            parent[find(j)] = find(x)
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        groups.setdefault(find(i), []).append(i)
+    solutions: list[tuple[list[int], list[np.ndarray]]] = []
+    for members in groups.values():
+        mine = set(members)
+        free = [i for i in members if i not in defined]
+        cons = [compile_expr(c, vi, vt) for c, used in constraints if used and used[0] in mine]
+        order = []                          # definitions, each after those it reads
+        pending = [x for x in members if x in defined]
+        done = set(free)
+        while pending:
+            ready = [x for x in pending if all(j in done for j in defined[x][1])]
+            order += ready
+            done.update(ready)
+            pending = [x for x in pending if x not in ready]
+        if not cons and not order:
+            solutions.append((members, [dom[i].array() for i in members]))   # independent
+            continue
+        space = 1
+        for i in free:
+            space *= dom[i].size
+        if space > INIT_ENUMERATION_LIMIT:
+            names = ", ".join(vs[i].name for i in free)
+            raise fail(f"init...endinit: cannot enumerate the initial states: the constraint on "
+                       f"{names} leaves {space:,} valuations to try, more than the "
+                       f"{INIT_ENUMERATION_LIMIT:,} enumerated (bound or fix these variables by "
+                       "conjuncts over one variable, e.g. x<=3 or x=0, or equalities x=y)")
+        arrays = [dom[i].array() for i in free]
+        sizes = [len(a) for a in arrays]
+        found: list[list[np.ndarray]] = []
+        for start in range(0, space, _STEP):
+            idx = np.arange(start, min(space, start + _STEP), dtype=np.int64)
+            cols = [None] * n
+            raw: dict[int, np.ndarray] = {}
+            rem = idx
+            for i, a, s in zip(free[::-1], arrays[::-1], sizes[::-1]):   # first varies slowest
+                raw[i] = a[rem % s]
+                rem = rem // s
+            for i in free:
+                cols[i] = var_cols(i, raw[i])
+            ok = np.ones(len(idx), dtype=bool)
+            for x in order:
+                f, _ = defined[x]
+                with np.errstate(all="ignore"):
+                    try:
+                        val = np.broadcast_to(np.asarray(f(cols)), (len(idx),))
+                    except EvalError as exc:
+                        raise p.error(exc.message, exc.pos) from None
+                if vs[x].is_bool:
+                    val = val.astype(bool)
+                    raw[x] = val.astype(np.int64)
+                else:
+                    valid = val == np.round(val) if val.dtype.kind == "f" else np.ones(len(idx), bool)
+                    raw[x] = np.where(valid, val, dom[x].lo - 1).astype(np.int64)
+                ok &= dom[x].contains(raw[x])
+                cols[x] = var_cols(x, raw[x])
+            for f in cons:
+                ok &= evaluate(f, cols, len(idx))
+            if ok.any():
+                found.append([raw[i][ok] for i in members])
+        if not found:
+            raise none
+        solutions.append((members, [np.concatenate([f[k] for f in found]) for k in range(len(members))]))
+    total = 1
+    for _, cols in solutions:
+        total *= len(cols[0])
+    if total == 0:
+        raise none
+    if total > limit:
+        raise StateLimitError(f"the model has more than {limit:,} reachable states, the state "
+                              f"limit (init...endinit alone has {total:,} solutions; raise it with "
+                              "--state-limit N, or limit= of ltlmdp.prism.build)", source=p.source)
+    out: list[np.ndarray | None] = [None] * n
+    reps = total
+    tile = 1
+    for members, cols in solutions:        # the product of the groups' solutions
+        k = len(cols[0])
+        reps //= k
+        for i, c in zip(members, cols):
+            out[i] = np.tile(np.repeat(c.astype(np.int64), reps), tile)
+        tile *= k
+    order = np.lexsort(out[::-1]) if n else np.zeros(total, dtype=np.int64)
+    return [c[order] for c in out]
