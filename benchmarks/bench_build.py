@@ -12,9 +12,20 @@ log-log) over the instances of at least 10^4 states, per tool.
 Writes ``build.json``, ``build.csv`` and ``build.md`` to ``--out`` and prints the
 table; ``python -m benchmarks build-summary DIR`` prints it again from ``build.json``.
 
+Three sets of rows (``--set``): ``mdp``, QComp MDPs and PRISM examples up to about
+1.5 million states; ``deep``, generated models whose breadth-first layers are narrow and
+many (the exploration's cost per layer shows there) -- a chain ``x : [0..N]`` with
+``x<N -> 0.5:(x'=x+1) + 0.5:(x'=x)`` at N = 10^5 and 10^6 (a DTMC and an MDP), a
+two-dimensional random walk of 707 x 707 = 499,849 states, and a 250,000-step timer
+beside a three-state module (750,003 states); ``dtmc``, every QComp DTMC of
+``tests/data/qcomp-dtmc`` of at most 10^6 states (index.json's count; herman.19 left out,
+see :data:`DTMC_LEFT_OUT`). Storm builds each without properties, as ``ltlmdp info``
+does (index.json may count a build cut by a property).
+
 ``phil-nofair6`` is written here: the PRISM example ``phil-nofair5.nm`` of the
 shared set generalised to six philosophers (the shared set leaves it out for its
-size), as the example's own generator would (the same module, renamed around the ring).
+size), as the example's own generator would (the same module, renamed around the ring);
+the deep rows' files likewise (:data:`GENERATED`).
 """
 
 from __future__ import annotations
@@ -40,6 +51,57 @@ class BuildInstance:
     name: str
     path: str          # below tests/data, or "generated:NAME"
     constants: str     # "N=6,K=2" or ""
+    group: str = "mdp"
+
+
+def _chain(kind: str, n: int) -> str:
+    return (f"{kind}\nconst int N = {n};\nmodule chain\n  x : [0..N] init 0;\n"
+            "  [] x<N -> 0.5:(x'=x+1) + 0.5:(x'=x);\nendmodule\nlabel \"done\" = x=N;\n")
+
+
+def _walk(n: int) -> str:
+    return (f"dtmc\nconst int N = {n};\nmodule walk\n  x : [0..N] init 0; y : [0..N] init 0;\n"
+            "  [] true -> 0.25:(x'=min(x+1,N)) + 0.25:(x'=max(x-1,0))\n"
+            "           + 0.25:(y'=min(y+1,N)) + 0.25:(y'=max(y-1,0));\nendmodule\n"
+            "label \"corner\" = x=N & y=N;\n")
+
+
+def _timer(t: int) -> str:
+    return (f"dtmc\nconst int T = {t};\nmodule timer\n  t : [0..T] init 0;\n"
+            "  [tick] t<T -> (t'=t+1);\n  [tick] t=T -> true;\nendmodule\n"
+            "module worker\n  s : [0..2] init 0;\n  [tick] s=0 -> 0.9:(s'=0) + 0.1:(s'=1);\n"
+            "  [tick] s=1 -> 0.5:(s'=2) + 0.5:(s'=0);\n  [tick] s=2 -> (s'=0);\nendmodule\n"
+            "label \"busy\" = s=2;\n")
+
+
+#: the generated models: file name -> text
+GENERATED = {
+    "chain-1e5.pm": _chain("dtmc", 10 ** 5), "chain-1e6.pm": _chain("dtmc", 10 ** 6),
+    "chain-1e6.nm": _chain("mdp", 10 ** 6), "walk2d-707.pm": _walk(706), "timer-250k.pm": _timer(250_000),
+}
+#: QComp DTMCs of at most 10^6 states not benchmarked, and why
+DTMC_LEFT_OUT = {"herman.19.prism": "3^19 = 1.16e9 transitions: about 14 GB for its matrix alone"}
+DTMC_MAX_STATES = 1_000_000
+
+
+def _dtmc_instances() -> list[BuildInstance]:
+    """Every instance of ``qcomp-dtmc/*/index.json`` of at most DTMC_MAX_STATES states."""
+    out = []
+    root = SHARED / "qcomp-dtmc"
+    for index in sorted(root.glob("*/index.json")):
+        doc = json.loads(index.read_text(), parse_int=lambda t: int(t) if len(t) < 4000 else 0)
+        for f in doc["files"]:
+            src = next(x for x in f["original-file"] if x.endswith((".prism", ".nm", ".pm")))
+            if src in DTMC_LEFT_OUT or not (index.parent / src).exists():
+                continue
+            for ov in f.get("open-parameter-values", []) or [{}]:
+                counts = [st["number"] for st in ov.get("states", []) if "number" in st]
+                if not counts or min(counts) > DTMC_MAX_STATES:
+                    continue
+                const = ",".join(f"{v['name']}={v['value']}" for v in ov.get("values", []))
+                name = Path(src).stem + (f" {const}" if const else "")
+                out.append(BuildInstance(name, f"qcomp-dtmc/{index.parent.name}/{src}", const, "dtmc"))
+    return out
 
 
 #: up to about 1.5 million states, from every family the issue names
@@ -62,9 +124,16 @@ INSTANCES = [
     BuildInstance("firewire.true 3/600", "qcomp/firewire/firewire.true.prism", "delay=3,deadline=600"),
     BuildInstance("phil-nofair5", "models/phil-nofair5.nm", ""),
     BuildInstance("phil-nofair6", "generated:phil-nofair6", ""),
+    BuildInstance("chain 10^5 (dtmc)", "generated:chain-1e5.pm", "", "deep"),
+    BuildInstance("chain 10^6 (dtmc)", "generated:chain-1e6.pm", "", "deep"),
+    BuildInstance("chain 10^6 (mdp)", "generated:chain-1e6.nm", "", "deep"),
+    BuildInstance("walk 707x707", "generated:walk2d-707.pm", "", "deep"),
+    BuildInstance("timer 250k + module", "generated:timer-250k.pm", "", "deep"),
+    *_dtmc_instances(),
 ]
 QUICK = ("philosophers-mdp.3", "consensus.4 K=2", "csma.3-2", "wlan.3", "zeroconf K=2",
-         "phil-nofair5")
+         "phil-nofair5", "chain 10^5 (dtmc)", "brp N=64,MAX=5", "crowds TotalRuns=4,CrowdSize=5",
+         "egl N=5,L=2")
 
 
 def phil_nofair(n: int, template: str) -> str:
@@ -83,11 +152,15 @@ def phil_nofair(n: int, template: str) -> str:
 def resolve(inst: BuildInstance, folder: Path) -> Path:
     if inst.path.startswith("generated:"):
         name = inst.path.partition(":")[2]
-        n = int(name.removeprefix("phil-nofair"))
-        path = folder / f"{name}.nm"
-        if not path.exists():
+        if name in GENERATED:
+            path, text = folder / name, GENERATED[name]
+        else:
+            n = int(name.removeprefix("phil-nofair"))
+            path = folder / f"{name}.nm"
+            text = phil_nofair(n, (SHARED / "models" / "phil-nofair5.nm").read_text())
+        if not path.exists() or path.read_text() != text:
             path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(phil_nofair(n, (SHARED / "models" / "phil-nofair5.nm").read_text()))
+            path.write_text(text)
         return path
     return SHARED / inst.path
 
@@ -171,7 +244,8 @@ def run(args: argparse.Namespace) -> int:
 
     save_run_info(out_dir)
     chosen = [i for i in INSTANCES if (not args.quick or i.name in QUICK)
-              and (not args.only or args.only in i.name)]
+              and (not args.only or args.only in i.name)
+              and (getattr(args, "set", "all") in ("all", i.group))]
     rounds = args.rounds or (1 if args.quick else 2)
     rows: list[dict] = []
     t_start = time.perf_counter()

@@ -35,10 +35,13 @@ from benchmarks.instances import SHARED, have_stormpy
 
 PY = sys.executable
 QCOMP = SHARED / "qcomp"
+QCOMP_DTMC = SHARED / "qcomp-dtmc"
 
 #: the QComp MDP families of the issue
 FAMILIES = ("consensus", "csma", "firewire_dl", "wlan", "wlan_dl", "zeroconf", "zeroconf_dl", "ij",
             "rabin", "pnueli-zuck", "philosophers-mdp")
+#: the QComp DTMC families with probabilistic-reachability properties (in ``QCOMP_DTMC``)
+DTMC_FAMILIES = ("brp", "crowds", "egl", "haddad-monmege", "leader_sync", "nand")
 #: instances with more states than this (by index.json) are left out (a few 10^5 and a
 #: little beyond, so that several reach 10^5)
 MAX_STATES = 900_000
@@ -78,18 +81,32 @@ def _const_text(values: list[dict]) -> str:
     return ",".join(f"{v['name']}={fmt(v['value'])}" for v in values)
 
 
-def qcomp_instances(families=FAMILIES, max_states: int = MAX_STATES) -> list[PropInstance]:
+def _big_int(text: str) -> int:
+    """A JSON integer of any length (exact references run to thousands of digits, past what
+    ``int(str)`` converts)."""
+    if len(text) < 4000:
+        return int(text)
+    from decimal import Decimal, localcontext
+
+    with localcontext() as ctx:
+        ctx.prec = len(text) + 10
+        return int(Decimal(text))
+
+
+def qcomp_instances(families=FAMILIES, max_states: int = MAX_STATES, root: Path = QCOMP
+                    ) -> list[PropInstance]:
     """Every (instance, probabilistic-reachability property) with an exact reference value
-    and at most *max_states* states (index.json's count), from each family's index.json."""
+    and at most *max_states* states (index.json's count), from each family's index.json
+    below *root* (:data:`QCOMP`, or :data:`QCOMP_DTMC` with :data:`DTMC_FAMILIES`)."""
     out = []
     for fam in families:
-        index = json.loads((QCOMP / fam / "index.json").read_text())
+        index = json.loads((root / fam / "index.json").read_text(), parse_int=_big_int)
         reach = {p["name"] for p in index["properties"] if p.get("type") == "prob-reach"}
         for f in index["files"]:
             originals = f.get("original-file", [])
-            model = next((QCOMP / fam / o for o in originals
+            model = next((root / fam / o for o in originals
                           if o.endswith((".prism", ".nm", ".pm"))), None)
-            props = next((QCOMP / fam / o for o in originals if o.endswith((".props", ".prctl"))),
+            props = next((root / fam / o for o in originals if o.endswith((".props", ".prctl"))),
                          None)
             if model is None or props is None or not model.exists() or not props.exists():
                 continue
@@ -224,7 +241,9 @@ def run(args: argparse.Namespace) -> int:
     from benchmarks.docs import save_run_info
 
     save_run_info(out_dir)
-    chosen = [i for i in qcomp_instances(max_states=QUICK_STATES if args.quick else MAX_STATES)
+    limit = QUICK_STATES if args.quick else MAX_STATES
+    chosen = [i for i in qcomp_instances(max_states=limit)
+              + qcomp_instances(DTMC_FAMILIES, limit, QCOMP_DTMC)
               if not args.only or args.only in i.name]
     rounds = args.rounds or (1 if args.quick else 2)
     rows: list[dict] = []

@@ -262,6 +262,30 @@ def test_terminal_states_are_not_expanded():
         assert m.choice_names()[-1] == "__terminal__" and m.successors(m.n_choices - 1)[0].tolist() == [4]
 
 
+@pytest.mark.parametrize("numpy_bfs", [True, False])
+def test_the_box_search_in_numpy_and_in_scipy(monkeypatch, numpy_bfs):
+    monkeypatch.setattr(explorer_module, "_scipy_loaded", lambda: not numpy_bfs)
+    ref, _ = explore(Walk(300, kind="dtmc"), strategy="layered")
+    m, stats = explore(Walk(300, kind="dtmc"), strategy="box")
+    assert stats.strategy == "box"
+    same(ref, m)
+
+
+def test_the_numpy_search_is_scipys_breadth_first_order():
+    from scipy.sparse import csr_array
+    from scipy.sparse.csgraph import breadth_first_order
+
+    rng = np.random.default_rng(5)
+    for n in (1, 2, 30, 400):
+        deg = rng.integers(0, 4, n)
+        indptr = np.concatenate([[0], np.cumsum(deg)])
+        indices = rng.integers(0, n, int(deg.sum()))      # repeats and self-loops too
+        want = breadth_first_order(csr_array((np.ones(len(indices)), indices, indptr), shape=(n, n)),
+                                   0, directed=True, return_predecessors=False)
+        assert explorer_module._bfs_numpy(indptr, indices, 0, n).tolist() == want.tolist()
+    assert explorer_module._bfs_numpy(np.array([0, 1, 1]), np.array([1]), 0, 0) is None
+
+
 def test_small_chunks_give_the_same_model(monkeypatch):
     ref, _ = explore(Walk(40, kind="dtmc"), strategy="layered")
     monkeypatch.setattr(explorer_module, "CHUNK", 3)

@@ -8,6 +8,9 @@
   model declares; the others belong to the property files), at least as large as
   the property-cut count of ``index.json``, and with Storm's full-build sizes. Small
   instances run in the normal suite, all up to 2 million states under ``-m slow``.
+- The same for QComp's PRISM-language DTMCs (``qcomp-dtmc/``) up to 10^6 states; in
+  the normal suite those of at most 20,000 states whose file is small enough to parse
+  quickly (the oscillators files run to megabytes).
 """
 
 from __future__ import annotations
@@ -28,6 +31,12 @@ from ltlmdp.prism import parse_model
 #: index.json state counts up to this are in the normal suite
 FAST_STATES = 20_000
 SLOW_STATES = 2_000_000
+#: the DTMCs: up to this many states (index.json), and files of at most FAST_BYTES in the normal suite
+DTMC_STATES = 1_000_000
+FAST_BYTES = 200_000
+#: left out: herman.19 has 524,288 states but 3^19 = 1.16e9 transitions (about 14 GB for its
+#: matrix alone; Storm's build would need more)
+DTMC_SKIP = {"herman.19.prism"}
 
 
 def _manifest() -> list[dict]:
@@ -65,23 +74,32 @@ def test_an_atom_outside_the_model_file_is_an_expression(bench_data):
                for a in e["atoms"].values() if not a["in_model_file"])
 
 
-def _qcomp() -> list:
-    root = BENCHMARKS / "qcomp"
+def _qcomp(folder: str = "qcomp", max_states: int = SLOW_STATES, max_bytes: float = float("inf"),
+           skip: frozenset[str] | set[str] = frozenset()) -> list:
+    root = BENCHMARKS / folder
     out = []
     for index in sorted(root.glob("*/index.json")):
-        doc = json.loads(index.read_text())
+        doc = json.loads(index.read_text(), parse_int=_int)
         for f in doc["files"]:
             src = [x for x in f["original-file"] if x.endswith((".prism", ".nm", ".pm"))][0]
+            if src in skip or not (index.parent / src).exists():
+                continue
             for opv in f.get("open-parameter-values", []) or [{}]:
                 values = {v["name"]: v["value"] for v in opv.get("values", [])}
-                n = (opv.get("states") or [{}])[0].get("number")
-                if n is None or n > SLOW_STATES:
+                n = min((s.get("number") for s in opv.get("states") or [{}]), key=lambda x: x or 0)
+                if n is None or n > max_states:
                     continue   # no count given (ij.30, philosophers-mdp.10, ...: far too big)
                 const = ",".join(f"{k}={v}" for k, v in values.items())
-                marks = [] if n <= FAST_STATES else [pytest.mark.slow]
+                fast = n <= FAST_STATES and (index.parent / src).stat().st_size <= max_bytes
+                marks = [] if fast else [pytest.mark.slow]
                 out.append(pytest.param(index.parent / src, values, n, marks=marks,
                                         id=f"{src}[{const}]"))
     return out
+
+
+def _int(text: str):
+    """JSON integers of any length (index.json's exact values have thousands of digits)."""
+    return int(text) if len(text) < 4000 else float("inf")
 
 
 def _model_constants(path: Path, values: dict) -> dict:
@@ -94,7 +112,8 @@ def _model_constants(path: Path, values: dict) -> dict:
             for k, v in values.items() if k in undefined}
 
 
-@pytest.mark.parametrize("path, values, cut_states", _qcomp())
+@pytest.mark.parametrize("path, values, cut_states", _qcomp() + _qcomp(
+    "qcomp-dtmc", DTMC_STATES, FAST_BYTES, DTMC_SKIP))
 def test_qcomp_models_load_with_their_constants(path, values, cut_states, bench_data):
     consts = _model_constants(path, values)
     model = load_model(str(path), constants=consts)

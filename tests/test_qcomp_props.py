@@ -1,9 +1,9 @@
-"""QComp MDPs (``tests/data/qcomp/``) through ``ltlmdp check --props FILE
---property NAME --const ...``: every probabilistic-reachability result must equal the
-exact reference value of ``index.json`` (relative error at most 1e-9; a Boolean
-exactly), and the reference must lie within the reported bounds. The instances of at
-most 20,000 states (``index.json``'s count) run in the normal suite, the others (up
-to about 8 * 10^5) under ``-m slow``."""
+"""QComp MDPs (``tests/data/qcomp/``) and DTMCs (``tests/data/qcomp-dtmc/``) through
+``ltlmdp check --props FILE --property NAME --const ...``: every probabilistic-reachability
+result must equal the exact reference value of ``index.json`` (relative error at most 1e-9;
+a Boolean exactly), and the reference must lie within the reported bounds. The instances of
+at most 20,000 states (``index.json``'s count) run in the normal suite, the others (up
+to about 8 * 10^5) under ``-m slow``. (The DTMCs' reward properties are another issue's.)"""
 
 from __future__ import annotations
 
@@ -12,16 +12,32 @@ import math
 
 import pytest
 
-from benchmarks.bench_props import QUICK_STATES, qcomp_instances
+from benchmarks.bench_props import DTMC_FAMILIES, QCOMP_DTMC, QUICK_STATES, qcomp_instances
 from clirun import run_cli
 
 ALL = qcomp_instances()
 SMALL = [i for i in ALL if i.states <= QUICK_STATES]
 LARGE = [i for i in ALL if i.states > QUICK_STATES]
+DTMC = qcomp_instances(DTMC_FAMILIES, root=QCOMP_DTMC)
+#: haddad-monmege is built to defeat floating-point iteration: a return to x=N is
+#: almost sure, an escape to 0 has probability 2^-(N-1) per excursion. The checker reports
+#: bounds that exclude the exact 0.7 (N=20: [0.70000000001355, 0.70000000001555]) or the
+#: value 0 (N=100, 300): wrong answers of checker.reach, kept visible here until it is fixed
+WRONG = pytest.mark.xfail(strict=True, reason="checker.reach: unsound bounds on haddad-monmege")
 
 
-def check_instance(inst):
-    argv = ["check", str(inst.model), "--props", str(inst.props), "--property", inst.prop, "--json"]
+def _marked(insts):
+    return [pytest.param(i, marks=WRONG, id=i.name) if i.family == "haddad-monmege" else
+            pytest.param(i, id=i.name) for i in insts]
+
+
+DTMC_SMALL = _marked(i for i in DTMC if i.states <= QUICK_STATES)
+DTMC_LARGE = _marked(i for i in DTMC if i.states > QUICK_STATES)
+
+
+def check_instance(inst, props=None):
+    argv = ["check", str(inst.model), "--props", str(props or inst.props), "--property", inst.prop,
+            "--json"]
     if inst.constants:
         argv += ["--const", inst.constants]
     rc, out, err = run_cli(argv)
@@ -54,3 +70,34 @@ def test_small_instances_match_the_reference(inst, bench_data):
 @pytest.mark.parametrize("inst", LARGE, ids=lambda i: i.name)
 def test_large_instances_match_the_reference(inst, bench_data):
     check_instance(inst)
+
+
+def test_the_dtmc_list_covers_the_families(bench_data):
+    assert {i.family for i in DTMC} == set(DTMC_FAMILIES)
+    assert {i.prop for i in DTMC if i.family == "haddad-monmege"} == {"target"}
+    assert len(DTMC_SMALL) >= 40 and max(i.states for i in DTMC) >= 300_000
+
+
+#: property files with a property the parser does not read yet, beside the ones checked
+#: here: those are checked from a file holding the named property alone
+ALONE = {"haddad-monmege": "its exp_steps is T=? [F ...], Storm's expected time (the rewards' issue)"}
+
+
+def check_dtmc(inst, tmp_path):
+    if inst.family not in ALONE:
+        return check_instance(inst)
+    line = next(ln for ln in inst.props.read_text().splitlines() if ln.startswith(f'"{inst.prop}":'))
+    alone = tmp_path / inst.props.name
+    alone.write_text(line + "\n")
+    return check_instance(inst, alone)
+
+
+@pytest.mark.parametrize("inst", DTMC_SMALL)
+def test_small_dtmcs_match_the_reference(inst, bench_data, tmp_path):
+    check_dtmc(inst, tmp_path)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("inst", DTMC_LARGE)
+def test_large_dtmcs_match_the_reference(inst, bench_data, tmp_path):
+    check_dtmc(inst, tmp_path)

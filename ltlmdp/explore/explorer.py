@@ -30,6 +30,7 @@ bisection (only on the way to an error).
 from __future__ import annotations
 
 import logging
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
@@ -103,6 +104,42 @@ def _box_pays(box: int, layers: int, expanded: int) -> bool:
     spent = layers * LAYER_COST + expanded
     return (box <= BOX_LIMIT and layers >= BOX_MIN_LAYERS and layers * LAYER_COST >= expanded
             and box <= BOX_GAIN * spent)
+
+
+#: the box's breadth-first search runs in numpy (a pass per layer) for at most this many
+#: layers when scipy is not loaded yet, then in scipy (loading it costs about as much)
+NUMPY_BFS_LAYERS = 4096
+
+
+def _scipy_loaded() -> bool:
+    return "scipy.sparse.csgraph" in sys.modules
+
+
+def _bfs_numpy(indptr: np.ndarray, indices: np.ndarray, root: int, max_layers: int
+               ) -> np.ndarray | None:
+    """The breadth-first order from *root* of the graph (CSR *indptr*, *indices*; each node's
+    successors in their stored order), as scipy's ``breadth_first_order`` gives it; None if
+    it has more than *max_layers* layers."""
+    n = len(indptr) - 1
+    seen = np.zeros(n, dtype=bool)
+    seen[root] = True
+    first = np.full(n, np.iinfo(np.int64).max, dtype=np.int64)
+    layers = [np.array([root], dtype=np.int64)]
+    frontier = layers[0]
+    for _ in range(max_layers + 1):
+        lo = indptr[frontier]
+        cand = indices[concat_ranges(lo, indptr[frontier + 1] - lo)]
+        cand = cand[~seen[cand]]
+        if not len(cand):
+            return np.concatenate(layers)
+        pos = np.arange(len(cand))
+        np.minimum.at(first, cand, pos)
+        new = cand[first[cand] == pos]         # each new node where it first appears
+        first[cand] = np.iinfo(np.int64).max
+        seen[new] = True
+        layers.append(new)
+        frontier = new
+    return None
 
 
 def _block(state: np.ndarray, action: int, keys: np.ndarray) -> ChoiceBlock:
@@ -222,7 +259,14 @@ def _sort_padded(I: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     for step in range(w):   # odd-even transposition sort: w passes of compare-swaps
         for j in range(step % 2, w - 1, 2):
             swap = I[:, j] > I[:, j + 1]
-            if swap.any():
+            k = int(np.count_nonzero(swap))
+            if k > n // 8:     # many: whole columns (no fancy indexing)
+                a, b = I[:, j].copy(), P[:, j].copy()
+                np.minimum(a, I[:, j + 1], out=I[:, j])
+                np.maximum(a, I[:, j + 1], out=I[:, j + 1])
+                P[:, j] = np.where(swap, P[:, j + 1], b)
+                P[:, j + 1] = np.where(swap, b, P[:, j + 1])
+            elif k:
                 a, b = I[swap, j], P[swap, j]
                 I[swap, j], P[swap, j] = I[swap, j + 1], P[swap, j + 1]
                 I[swap, j + 1], P[swap, j + 1] = a, b
@@ -280,19 +324,21 @@ def _group_merge(group: np.ndarray, ids: np.ndarray, prob: np.ndarray, n: int
 class _Output:
     """The model's arrays, filled chunk by chunk in state order."""
 
-    def __init__(self, gen: StateGenerator, words: int) -> None:
+    def __init__(self, gen: StateGenerator, words: int, states: int = 1 << 16,
+                 transitions: int = 1 << 16) -> None:
+        """*states*, *transitions*: the sizes to expect (the buffers grow past them)."""
         self.words = words
-        self.keys = Buffer(np.int64)
-        self.row_starts = IndexBuffer()
-        self.indptr = IndexBuffer()
+        self.keys = Buffer(np.int64, states * words)
+        self.row_starts = IndexBuffer(states + 1)
+        self.indptr = IndexBuffer(states + 1)
         self.row_starts.extend([0], 0)
         self.indptr.extend([0], 0)
-        self.names = Buffer(np.int32)
-        self.succ = IndexBuffer()
-        self.prob = Buffer(np.float64)
-        self.labels = {name: Buffer(np.bool_) for name in gen.label_names}
-        self.srew = {name: Buffer(np.float64) for name in gen.state_reward_names}
-        self.arew = {name: Buffer(np.float64) for name in gen.action_reward_names}
+        self.names = Buffer(np.int32, states)
+        self.succ = IndexBuffer(transitions)
+        self.prob = Buffer(np.float64, transitions)
+        self.labels = {name: Buffer(np.bool_, states) for name in gen.label_names}
+        self.srew = {name: Buffer(np.float64, states) for name in gen.state_reward_names}
+        self.arew = {name: Buffer(np.float64, states) for name in gen.action_reward_names}
         self.deadlocks: list[np.ndarray] = []
         self.n = 0
 
@@ -335,6 +381,7 @@ class _Explorer:
         self.chunks = 0
         self.layers = 0
         self._entries_per_state = 0.0
+        self._entries = self._expanded = 0
 
     # ------------------------------------------------------------ one batch
     def _chunk_size(self) -> int:
@@ -576,6 +623,38 @@ class _Explorer:
             return HashIndex()
         return WideHashIndex(self.words)
 
+    def _chunk(self, keys: np.ndarray, number, n_known: int, out: _Output, lookup,
+               deadlocks_in_layer: Callable[[int], int]) -> tuple[np.ndarray, int]:
+        """Expand the states *keys* (in exploration order, after *n_known* numbered states)
+        and append their rows to *out*: strictly, an error being that of the first state
+        that fails a step. *number* gives the successors' numbers (and adds new ones):
+        ``number(keys, n_known) -> (ids, new keys, states numbered now)``. Returns the new
+        keys and the number of states numbered."""
+        self.chunks += 1
+        batch = Batch(keys, self.enc)
+        try:
+            flat, nch, dead, _ = self._choices(batch)
+            live = flat.prob > 0
+            ids = np.full(flat.prob.shape, -1, dtype=np.int64)
+            got, new_keys, n_after = number(flat.live_keys(live, self.words == 1), n_known)
+            ids[live] = got
+            if n_after > self.limit:
+                raise self._limit_error()
+            labels, srew = self._state_data(batch)
+            arew = self._action_rewards(batch, flat)
+        except (LtlmdpError, _DeadlockFound) as exc:
+            self._raise_first_problem(keys, lookup, n_known, deadlocks_in_layer, exc)
+            raise
+        names, rows, tlen, succ, prob, arew = self._rows(flat, ids, nch, arew)
+        self._check_rows(tlen, prob)
+        out.append(keys, rows, names, tlen, succ, prob, n_after, labels, srew, arew, dead)
+        self._entries += flat.prob.size
+        self._expanded += len(keys)
+        self._entries_per_state = self._entries / self._expanded
+        if self.progress is not None:
+            self.progress(out.n, n_after)
+        return new_keys, n_after
+
     def layered(self, init: np.ndarray, allow_switch: bool) -> tuple[_Output, str]:
         index = self._index()
         one_word = self.words == 1
@@ -583,119 +662,103 @@ class _Explorer:
         def lookup(k):
             return index.lookup(k[:, 0] if one_word else k)
 
+        def number(k, n):
+            ids, new = index.get_or_add(k, n)
+            return ids, new, n + len(new)
+
         index.add(init[:, 0] if one_word else init, np.arange(len(init)))
         n_states = len(init)
         out = _Output(self.gen, self.words)
         frontier = init
-        expanded = entries = 0
+        expanded = 0
         box = self.enc.box_size
         while len(frontier):
             if allow_switch and _box_pays(box, self.layers, expanded):
                 raise _Switch
             self.layers += 1
             nexts = []
+            layer = frontier
             lo = 0
             while lo < len(frontier):
                 size = self._chunk_size()
                 keys = frontier[lo: lo + size]
                 lo += size
-                self.chunks += 1
-                batch = Batch(keys, self.enc)
-                n_before = n_states
-                try:
-                    flat, nch, dead, _ = self._choices(batch)
-                    live = flat.prob > 0
-                    ids = np.full(flat.prob.shape, -1, dtype=np.int64)
-                    got, new_keys = index.get_or_add(flat.live_keys(live, one_word), n_states)
-                    ids[live] = got
-                    n_states += len(new_keys)
-                    if n_states > self.limit:
-                        raise self._limit_error()
-                    labels, srew = self._state_data(batch)
-                    arew = self._action_rewards(batch, flat)
-                except (LtlmdpError, _DeadlockFound) as exc:
-                    layer = frontier
-                    self._raise_first_problem(keys, lookup, n_before,
-                                              lambda s: self._layer_deadlocks(layer), exc)
-                    raise
-                names, rows, tlen, succ, prob, arew = self._rows(flat, ids, nch, arew)
-                self._check_rows(tlen, prob)
+                new_keys, n_states = self._chunk(keys, number, n_states, out, lookup,
+                                                 lambda s: self._layer_deadlocks(layer))
                 if len(new_keys):
                     nexts.append(new_keys[:, None] if one_word else new_keys)
-                out.append(keys, rows, names, tlen, succ, prob, n_states, labels, srew, arew, dead)
                 expanded += len(keys)
-                entries += flat.prob.size
-                self._entries_per_state = entries / expanded
-                if self.progress is not None:
-                    self.progress(out.n, n_states)
             frontier = np.concatenate(nexts) if nexts else np.zeros((0, self.words), dtype=np.int64)
         return out, index.name
 
     # ---------------------------------------------------------------- box
     def box(self, init: np.ndarray) -> tuple[_Output, str]:
-        from scipy.sparse import csr_array
-        from scipy.sparse.csgraph import breadth_first_order
-
+        """The box strategy: the graph of every valuation (lenient), one breadth-first
+        search, then the reachable states expanded strictly in that order."""
         enc = self.enc
         B = enc.box_size
         it = np.int32 if B < 2 ** 31 - 1 else np.int64
-        nch_box = np.zeros(B, dtype=np.int32)
-        ntr_box = np.zeros(B, dtype=np.int64)
-        bad_box = np.zeros(B, dtype=bool)
+        ntr_box = np.zeros(B + 1, dtype=np.int64)        # transitions per box state (+ the root)
         dead_box = np.zeros(B, dtype=bool)
-        c_action, c_count = Buffer(np.int32), Buffer(np.int32)
-        t_box, t_prob = Buffer(it), Buffer(np.float64)
+        t_box = Buffer(it)
         start = 0
         entries = 0
         while start < B:   # every valuation, leniently
             stop = min(B, start + self._chunk_size())
             self.chunks += 1
             batch = Batch(enc.box_keys(start, stop), enc)
-            flat, nch, dead, bad = self._choices(batch, lenient=True)
-            F = stop - start
+            flat, _, dead, _ = self._choices(batch, lenient=True)
             entries += flat.prob.size
             self._entries_per_state = entries / stop
-            if bad is not None:
-                bad_box[start:stop] = bad
             dead_box[start + dead] = True
-            nch_box[start:stop] = nch
             live = flat.prob > 0
             count = flat.live_counts(live)
-            c_action.extend(flat.action)
-            c_count.extend(count)
             t_box.extend(enc.box_index(flat.succ[live]).astype(it, copy=False))
-            t_prob.extend(flat.prob[live])
-            ntr_box[start:stop] = np.bincount(np.repeat(flat.state, count), minlength=F)
+            ntr_box[start:stop] = np.bincount(np.repeat(flat.state, count), minlength=stop - start)
             start = stop
-        c_action_a, c_count_a = c_action.result(), c_count.result().astype(np.int64)
-        t_box_a, t_prob_a = t_box.result(), t_prob.result()
-        init_box = enc.box_index(init)
-        T = len(t_box_a)
-        pt = np.int32 if T + len(init) < 2 ** 31 - 1 else np.int64
+        t_box.extend(enc.box_index(init).astype(it))      # the root's edges: the initial states
+        ntr_box[B] = len(init)
+        indices = t_box.result()
+        del t_box
+        pt = np.int32 if len(indices) < 2 ** 31 - 1 else np.int64
         indptr = np.zeros(B + 2, dtype=pt)
-        np.cumsum(ntr_box, out=indptr[1:B + 1])
-        indptr[B + 1] = T + len(init)
-        g = csr_array((unit_weights(T + len(init)), np.concatenate([t_box_a, init_box.astype(it)]), indptr),
-                      shape=(B + 1, B + 1))
-        reach = breadth_first_order(g, B, directed=True, return_predecessors=False)[1:]
-        del indptr
-        if self.deadlocks != "error":    # (the graph is needed again only for a deadlock's layer)
+        np.cumsum(ntr_box, out=indptr[1:])
+        del ntr_box
+        order = None
+        if not _scipy_loaded():
+            order = _bfs_numpy(indptr, indices, B, NUMPY_BFS_LAYERS)
+        if order is None:
+            from scipy.sparse import csr_array
+            from scipy.sparse.csgraph import breadth_first_order
+
+            g = csr_array((unit_weights(len(indices)), indices, indptr), shape=(B + 1, B + 1))
+            order = breadth_first_order(g, B, directed=True, return_predecessors=False)
             del g
+        reach = order[1:]
+        del order
+        dist = None
+        if self.deadlocks == "error" and dead_box[reach].any():   # (for an error's count)
+            from scipy.sparse import csr_array
+            from scipy.sparse.csgraph import shortest_path
+
+            g = csr_array((unit_weights(len(indices)), indices, indptr), shape=(B + 1, B + 1))
+            dist = shortest_path(g, directed=True, unweighted=True, indices=B)
+            del g
+        del indices, indptr
         R = len(reach)
         bfs_id = np.full(B, -1, dtype=np.int32 if R < 2 ** 31 - 1 else np.int64)
         bfs_id[reach] = np.arange(R)
-        c_ptr = np.cumsum(nch_box, dtype=np.int64) - nch_box
-        t_ptr = np.cumsum(ntr_box) - ntr_box
-        out = _Output(self.gen, self.words)
+        out = _Output(self.gen, self.words, R + 1, int(R * self._entries_per_state) + 1)
 
         def lookup(k):
-            return bfs_id[enc.box_index(k)].astype(np.int64)
+            return bfs_id[enc.box_index(k if k.ndim == 2 else k[:, None])].astype(np.int64)
+
+        def number(k, n):
+            ids = lookup(k)
+            return ids, k[:0], max(n, int(ids.max()) + 1 if len(ids) else 0)
 
         def deadlocks_in_layer_of(a):
             def count(s):
-                from scipy.sparse.csgraph import shortest_path
-
-                dist = shortest_path(g, directed=True, unweighted=True, indices=B)
                 layer = dist[reach] == dist[reach[a + s]]
                 return int(np.count_nonzero(dead_box[reach] & layer))
             return count
@@ -704,38 +767,8 @@ class _Explorer:
         a = 0
         while a < R:
             b = min(R, a + self._chunk_size())
-            self.chunks += 1
-            bidx = reach[a:b]
-            F = b - a
-            keys = enc.box_keys_of(bidx)
-            batch = Batch(keys, enc)
-            nch = nch_box[bidx].astype(np.int64)
-            take_c = concat_ranges(c_ptr[bidx], nch)
-            count = c_count_a[take_c]
-            take_t = concat_ranges(t_ptr[bidx], ntr_box[bidx])
-            ids = bfs_id[t_box_a[take_t]].astype(np.int64)
-            flat = _Choices(np.repeat(np.arange(F), nch), c_action_a[take_c],
-                            np.zeros((0, self.words), dtype=np.int64), t_prob_a[take_t], count)
-            top = int(ids.max()) + 1 if len(ids) else 0
-            try:
-                problem = (bad_box[bidx].any() or top > self.limit
-                           or (self.deadlocks == "error" and dead_box[bidx].any()))
-                if not problem:
-                    labels, srew = self._state_data(batch)
-                    arew = self._action_rewards(batch, flat)
-            except LtlmdpError:
-                problem = True
-            if problem:
-                self._raise_first_problem(keys, lookup, known, deadlocks_in_layer_of(a),
-                                          RuntimeError("internal error: the box strategy found a "
-                                                       "problem the state-by-state check does not"))
-            names, rows, tlen, succ, prob, arew = self._rows(flat, ids, nch, arew)
-            self._check_rows(tlen, prob)
-            dead = np.flatnonzero(dead_box[bidx])
-            known = max(known, top)
-            out.append(keys, rows, names, tlen, succ, prob, max(known, b), labels, srew, arew, dead)
-            if self.progress is not None:
-                self.progress(out.n, R)
+            keys = enc.box_keys_of(reach[a:b])
+            _, known = self._chunk(keys, number, known, out, lookup, deadlocks_in_layer_of(a))
             a = b
         return out, "box"
 
