@@ -10,14 +10,18 @@ and the same model (arrays, names, labels, rewards, valuations) and the same err
 - **layered**: one vectorised pass per breadth-first layer (cut into chunks); its
   cost is about the states' plus a fixed cost per layer;
 - **box**: every valuation of the box (the product of the variables' ranges) is
-  expanded at once, leniently (a state that breaks the semantics is set aside, not
-  refused), the order is one breadth-first search over that graph
-  (:func:`scipy.sparse.csgraph.breadth_first_order`), and the reachable states'
-  choices are then assembled in that order; its cost is the box's, not the depth's.
+  expanded in a few large passes, leniently (a state that breaks the semantics is set
+  aside, not refused), keeping only the graph; the order is one breadth-first search
+  over it (in numpy, a pass per layer, for up to :data:`NUMPY_BFS_LAYERS` layers when
+  scipy is not loaded; else :func:`scipy.sparse.csgraph.breadth_first_order`); then the
+  reachable states are expanded again, strictly, in that order, in chunks of
+  consecutive states. Its cost is the box's, not the depth's.
 
 ``strategy="auto"`` starts layered and switches to the box (starting again) when the
 layers are narrow, many and the box small compared with the work done (see
-:func:`_box_pays`); ``"layered"`` and ``"box"`` force one.
+:func:`_box_pays`); ``"layered"`` and ``"box"`` force one (the box only where it has
+at most :data:`BOX_LIMIT` valuations; or when too many valuations fail even a lenient
+expansion, the layered search takes over).
 
 Errors are those of a state-by-state explorer: for each state in order, (1) its
 expansion (the generator's own errors, naming the state), (2) a deadlock with
@@ -183,6 +187,27 @@ class _Choices:
 PAD_WIDTH = 8
 
 
+def _ranks(blocks: list[ChoiceBlock], nch: np.ndarray) -> list[np.ndarray]:
+    """Each block's choices' places in state order (block order within a state): a
+    counting sort."""
+    F = len(nch)
+    start = np.cumsum(nch) - nch
+    fill = np.zeros(F, dtype=np.int64)
+    ranks = []
+    for b in blocks:
+        s = b.state
+        first = np.ones(len(s), dtype=bool)
+        np.not_equal(s[1:], s[:-1], out=first[1:])
+        if first.all():            # one choice per state (most blocks)
+            ranks.append(start[s] + fill[s])
+            fill[s] += 1
+            continue
+        run_start = np.maximum.accumulate(np.where(first, np.arange(len(s)), 0))
+        ranks.append(start[s] + fill[s] + (np.arange(len(s)) - run_start))
+        fill += np.bincount(s, minlength=F)
+    return ranks
+
+
 def _canonical(blocks: list[ChoiceBlock], nch: np.ndarray) -> _Choices:
     """The choices of *blocks* in state order (block order within a state).
 
@@ -202,22 +227,13 @@ def _canonical(blocks: list[ChoiceBlock], nch: np.ndarray) -> _Choices:
         if uniform:
             return _Choices(b.state, b.action, b.succ2, b.prob2)
         return _Choices(b.state, b.action, b.succ, b.prob, b.count)
-    start = np.cumsum(nch) - nch
-    fill = np.zeros(F, dtype=np.int64)
-    ranks = []
-    for b in blocks:   # a counting sort: each choice's place in state order
-        s = b.state
-        first = np.ones(len(s), dtype=bool)
-        np.not_equal(s[1:], s[:-1], out=first[1:])
-        if first.all():            # one choice per state (most blocks)
-            ranks.append(start[s] + fill[s])
-            fill[s] += 1
-            continue
-        run_start = np.maximum.accumulate(np.where(first, np.arange(len(s)), 0))
-        ranks.append(start[s] + fill[s] + (np.arange(len(s)) - run_start))
-        fill += np.bincount(s, minlength=F)
     n_c = int(nch.sum())
-    state = np.repeat(np.arange(F), nch)
+    one = n_c == F and int(nch.max()) == 1
+    if one:               # one choice a state: its place is its state's
+        ranks = [b.state for b in blocks]
+    else:
+        ranks = _ranks(blocks, nch)
+    state = np.arange(F) if one else np.repeat(np.arange(F), nch)
     action = np.empty(n_c, dtype=np.int32)
     for b, r in zip(blocks, ranks):
         action[r] = b.action
@@ -283,7 +299,11 @@ def _sort_merge(ch: _Choices, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     """Each choice's entries sorted by successor number (*ids*, laid out as ``ch.prob``;
     -1: no transition), equal successors merged: ``(transitions per choice, succ, prob)``."""
     if ch.count is None:
-        return _sort_padded(ids, ch.prob)
+        n, w = ch.prob.shape
+        if w <= PAD_WIDTH:
+            return _sort_padded(ids, ch.prob)
+        return _group_merge(np.repeat(np.arange(n, dtype=np.int64), w), ids.ravel(),
+                            np.ascontiguousarray(ch.prob).ravel(), n)
     count, prob = ch.count, ch.prob
     n = len(count)
     T = len(ids)
@@ -414,6 +434,8 @@ class _Explorer:
                 failed.append(int(keep[f.index]))
                 keep = np.delete(keep, f.index)
                 sub = batch.take(keep)
+            except LtlmdpError:      # a generator that cannot be lenient here
+                raise _GiveUp from None
         else:
             raise _GiveUp
         if not failed:
@@ -431,7 +453,12 @@ class _Explorer:
 
         With ``deadlocks="error"`` and not *lenient*, a deadlock raises."""
         F = len(batch)
-        term = self._terminal_mask(batch)
+        try:
+            term = self._terminal_mask(batch)
+        except LtlmdpError:
+            if lenient:      # (at a valuation that may not be reachable)
+                raise _GiveUp from None
+            raise
         bad = None
         if term is None:
             exp = self._expand(batch, lenient)

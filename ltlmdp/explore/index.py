@@ -25,9 +25,14 @@ MAX_STATES = 2 ** 31 - 2
 
 def _first_of_each(winner: np.ndarray, positions: np.ndarray, n: int) -> np.ndarray:
     """Which entries of *positions* (increasing) are the first with their *winner* (a
-    representative position in ``0..n-1`` shared by equal keys): a boolean mask."""
-    if len(winner) and np.array_equal(winner, positions):
-        return np.ones(len(positions), dtype=bool)      # no key twice
+    representative position in ``0..n-1`` shared by equal keys): a boolean mask.
+
+    The claims are written last-copy-first, so that where numpy writes repeated indices
+    in order the winner is the first copy: then no winner lies after a copy of its key,
+    and the mask is ``winner == positions``; else (no order promised) the first copies
+    are found by a minimum per winner."""
+    if (winner <= positions).all():
+        return winner == positions
     first = np.full(n, n, dtype=positions.dtype)
     np.minimum.at(first, winner, positions)
     return first[winner] == positions
@@ -84,7 +89,7 @@ class DenseIndex:
         km = keys[miss]
         m = len(km)
         positions = np.arange(m, dtype=np.int32)
-        self.table[km] = -2 - positions            # one claimant per key wins
+        self.table[km[::-1]] = -2 - positions[::-1]      # one claimant per key wins
         winner = -2 - self.table[km]
         first = _first_of_each(winner, positions, m)
         new_keys = km[first]
@@ -114,7 +119,8 @@ class _Probing:
         n = len(keys)
         mark = -2 - np.arange(n, dtype=np.int64)
         slots = np.empty(n, dtype=np.int64)
-        got = self._probe(keys, mark, slots)
+        # last copy first (see _first_of_each)
+        got = self._probe(keys[::-1], mark[::-1], slots[::-1])[::-1].copy()
         fpos, new_ids = _number_claims(got, next_id)
         self._store(slots[fpos], new_ids)
         self.count += len(fpos)

@@ -59,7 +59,6 @@ class _Cmd:
     module: int
     action: int            # index into the program's actions, -1 for []
     name_id: int           # index into the generator's action names
-    guard: Compiled
     probs: list[Compiled]
     assigns: list[list[tuple[int, Compiled]]]
     clear: np.ndarray      # (n_updates, *tail) int64: the fields each update writes
@@ -238,6 +237,7 @@ class PrismGenerator:
         vi = program.var_index
         vt = [v.type for v in program.variables]
         self.var_index, self.var_types = vi, vt
+        self._literals: dict[tuple, Compiled] = {}
         self.action_names: list[str] = list(program.actions)
         self.cmds: list[_Cmd] = []
         all_atoms: list[list[tuple[int, str, int]]] = []
@@ -255,12 +255,12 @@ class PrismGenerator:
                 name_id = action
             probs, assigns, clear, uses = [], [], [], set()
             for u in c.updates:
-                cp = compile_expr(u.prob, vi, vt)
+                cp = self._compile(u.prob)
                 probs.append(cp)
                 uses.update(cp.uses)
                 row = []
                 for var, e, _ in u.assignments:
-                    ce = compile_expr(e, vi, vt)
+                    ce = self._compile(e)
                     uses.update(ce.uses)
                     row.append((var, ce))
                 assigns.append(row)
@@ -269,11 +269,10 @@ class PrismGenerator:
             atoms, rest = _split_guard(c.guard, vi, small)
             never = isinstance(c.guard, ast.Literal) and c.guard.value is False
             all_atoms.append([] if never else atoms)
-            self.cmds.append(_Cmd(ci, c.module, action, name_id, compile_expr(c.guard, vi, vt),
-                                  probs, assigns,
+            self.cmds.append(_Cmd(ci, c.module, action, name_id, probs, assigns,
                                   np.array(clear, dtype=np.int64).reshape((len(c.updates), *self.tail)),
                                   tuple(sorted(uses)), c,
-                                  None if rest is None or never else compile_expr(rest, vi, vt), never))
+                                  None if rest is None or never else self._compile(rest), never))
         with np.errstate(all="ignore"):
             for cmd in self.cmds:
                 self._static(cmd)
@@ -305,6 +304,19 @@ class PrismGenerator:
         self.definitions = defs
         self._lenient = False
         self._bad: np.ndarray | None = None
+
+    def _compile(self, e: ast.Expr) -> Compiled:
+        """:func:`compile_expr` over the program's variables; a literal (most probabilities
+        once constants are folded) is made without generating code, once per value."""
+        if isinstance(e, ast.Literal):
+            key = (e.type, e.value)
+            c = self._literals.get(key)
+            if c is None:
+                value = e.value
+                c = self._literals[key] = Compiled(lambda v, value=value: value, e.type, (),
+                                                   repr(value), True)
+            return c
+        return compile_expr(e, self.var_index, self.var_types)
 
     # ------------------------------------------------------------- errors
     def error(self, message: str) -> PrismError:
