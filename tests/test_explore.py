@@ -358,3 +358,12 @@ def test_indices_number_new_keys_in_order_of_first_appearance(kind):
     got = idx.lookup(unknown)
     for k, i in zip(unknown, got.tolist()):
         assert i == ref.get(tuple(np.atleast_1d(k).tolist()), -1)
+
+
+def test_first_copies_without_an_ordered_write():
+    from ltlmdp.explore.index import _first_of_each
+
+    pos = np.arange(6)
+    # keys a b a c b a: winners as an in-order write gives them, and as another order might
+    assert _first_of_each(np.array([0, 1, 0, 3, 1, 0]), pos, 6).tolist() == [1, 1, 0, 1, 0, 0]
+    assert _first_of_each(np.array([5, 4, 5, 3, 4, 5]), pos, 6).tolist() == [1, 1, 0, 1, 0, 0]
