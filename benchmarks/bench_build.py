@@ -203,28 +203,57 @@ def _row_cells(rows: dict[str, dict]) -> dict:
     return out
 
 
-def summarize(rows: list[dict]) -> str:
-    by: dict[str, dict[str, dict]] = {}
-    for r in rows:
-        by.setdefault(r["instance"], {})[r["tool"]] = r
-    cells = [_row_cells(t) for t in by.values()]
-    table = write_markdown(cells, COLUMNS)
+#: the headings of the sets of rows, in the order printed
+GROUPS = {"mdp": "QComp MDPs and PRISM examples", "deep": "Deep models (generated)",
+          "dtmc": "QComp DTMCs (up to 10^6 states)"}
+
+
+def _notes(rows: list[dict], by: dict[str, dict[str, dict]]) -> list[str]:
     notes = []
     for tool, label in (("ltlmdp", "ltlmdp info"), ("storm", "Storm (stormpy.build_model)")):
         pts = [(r["states"], r["wall_median"]) for r in rows if r["tool"] == tool
                and r.get("states") and r["states"] >= 10_000 and not math.isnan(r["wall_median"])]
         b = fit_exponent(pts)
-        if not math.isnan(b):
+        if not math.isnan(b) and len(pts) >= 3:
             notes.append(f"- {label}: time ~ states^{b:.2f} (least squares over the {len(pts)} "
                          "instances of at least 10^4 states)")
     big = [(name, t["ltlmdp"].get("ratio_vs_storm", math.nan)) for name, t in by.items()
-           if "ltlmdp" in t and t["ltlmdp"].get("states", 0) >= 100_000]
+           if "ltlmdp" in t and (t["ltlmdp"].get("states") or 0) >= 100_000
+           and not math.isnan(t["ltlmdp"].get("ratio_vs_storm", math.nan))]
     if big:
         slower = [n for n, r in big if r > 1]
         notes.append(f"- from 10^5 states up: ltlmdp / Storm between {min(r for _, r in big):.2f} and "
                      f"{max(r for _, r in big):.2f} ({len(big)} instances"
                      + (f"; slower on {', '.join(slower)}" if slower else "; faster on every one") + ")")
-    return table + ("\n" + "\n".join(notes) + "\n" if notes else "")
+    both = [t for t in by.values() if "ltlmdp" in t and "storm" in t]
+    timed = [t for t in both if not math.isnan(t["ltlmdp"].get("ratio_vs_storm", math.nan))]
+    if timed:
+        fast = sum(1 for t in timed if t["ltlmdp"]["ratio_vs_storm"] <= 1.0)
+        small = sum(1 for t in timed if t["ltlmdp"]["max_rss_mb"] <= t["storm"]["max_rss_mb"])
+        notes.append(f"- at or below Storm's time on {fast} of {len(timed)} instances, its peak "
+                     f"memory on {small}")
+    differ = [n for n, t in by.items() if "ltlmdp" in t and "storm" in t and t["ltlmdp"].get("sizes")
+              and t["storm"].get("sizes") and t["ltlmdp"]["sizes"] != t["storm"]["sizes"]]
+    if differ:
+        notes.append(f"- sizes differ from Storm's on: {', '.join(differ)}")
+    return notes
+
+
+def summarize(rows: list[dict]) -> str:
+    groups: dict[str, list[dict]] = {}
+    for r in rows:
+        groups.setdefault(r.get("group", "mdp"), []).append(r)
+    parts = []
+    for g in sorted(groups, key=lambda k: list(GROUPS).index(k) if k in GROUPS else len(GROUPS)):
+        grows = groups[g]
+        by: dict[str, dict[str, dict]] = {}
+        for r in grows:
+            by.setdefault(r["instance"], {})[r["tool"]] = r
+        table = write_markdown([_row_cells(t) for t in by.values()], COLUMNS)
+        notes = _notes(grows, by)
+        head = f"### {GROUPS.get(g, g)}\n\n" if len(groups) > 1 else ""
+        parts.append(head + table + ("\n" + "\n".join(notes) + "\n" if notes else ""))
+    return "\n".join(parts)
 
 
 def _sizes(run) -> list[int] | None:
@@ -263,7 +292,8 @@ def run(args: argparse.Namespace) -> int:
         for tool, rs in runs.items():
             ok = [r for r in rs if r.returncode == 0]
             sizes = next((s for s in map(_sizes, rs) if s), None)
-            row = {"instance": inst.name, "tool": tool, "file": str(path), "constants": inst.constants,
+            row = {"instance": inst.name, "tool": tool, "group": inst.group, "file": str(path),
+                   "constants": inst.constants,
                    "states": sizes[0] if sizes else None, "choices": sizes[1] if sizes else None,
                    "transitions": sizes[2] if sizes else None, "sizes": sizes,
                    "wall_median": statistics.median(r.wall for r in ok) if ok else math.nan,

@@ -44,6 +44,13 @@ formulas kept with the valuations).
 - ``error(message)``: the language's exception for a problem the explorer finds (a
   deadlock refused, a reward that is not finite), naming the file.
 
+A generator must be deterministic: a state's choices (and their order) may not depend
+on the other states of its batch, on the batch's size or on what was asked before. A
+padded block (every choice ``w`` entries) is made with :meth:`ChoiceBlock.padded`,
+which keeps the ``(n, w, words)`` shape the explorer sorts fastest. The states where
+``explore(terminal=...)`` (a predicate over a batch, compiled by the caller from its
+language) holds are not handed to ``expand``.
+
 Who checks what: the generator the semantics of its language at each state; the
 explorer deadlocks, the state limit, the sums of the assembled rows (an internal
 check), and that rewards are finite. Errors are reported as a state-by-state

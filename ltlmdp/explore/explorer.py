@@ -56,6 +56,9 @@ logger = logging.getLogger(__name__)
 CHUNK = 1 << 16
 #: ... and at most about this many entries (successors) produced by one expansion
 ENTRY_BUDGET = 1 << 18
+#: ... and at most about this many variable values decoded (a batch's columns and the
+#: generator's temporaries grow with the variables)
+VALUE_BUDGET = 1 << 19
 #: states of the first pass, before the entries per state are known
 PROBE = 1024
 #: default bound on the number of reachable states (about 300 bytes each at five
@@ -406,12 +409,12 @@ class _Explorer:
     # ------------------------------------------------------------ one batch
     def _chunk_size(self) -> int:
         """States of the next pass: :data:`CHUNK`, fewer when states have many entries (by
-        the average so far; :data:`PROBE` before any is known)."""
+        the average so far; :data:`PROBE` before any is known) or many variables."""
         if self._entries_per_state == 0:
             return min(CHUNK, PROBE)
-        if self._entries_per_state <= ENTRY_BUDGET / CHUNK:
-            return CHUNK
-        return max(int(ENTRY_BUDGET / self._entries_per_state), min(CHUNK, 64))
+        size = min(CHUNK, int(ENTRY_BUDGET / self._entries_per_state),
+                   VALUE_BUDGET // max(len(self.enc.variables), 1))
+        return max(size, min(CHUNK, 64))
 
     def _terminal_mask(self, batch: Batch) -> np.ndarray | None:
         if self.terminal is None or not len(batch):

@@ -1,4 +1,4 @@
-"""The PRISM modelling language: parser, semantic checks, vectorised explicit builder.
+"""The PRISM modelling language: parser, semantic checks, the program's state generator.
 
 - :func:`read_prism` -- a ``.prism``/``.nm``/``.pm`` file (with constant values) to an :class:`~ltlmdp.mdp.MDP`
 - :func:`load_program` -- a file to a checked :class:`Program` (before building)
@@ -6,7 +6,8 @@
 - :func:`parse_expression` -- one PRISM expression to its AST (the sublanguage shared
   with property files; see :mod:`ltlmdp.prism.parser` for extending the grammar)
 - :func:`check` -- the semantic passes: a :class:`ModelFile` and constant values to a :class:`Program`
-- :func:`build` -- the reachable model of a :class:`Program`, vectorised (:mod:`ltlmdp.prism.builder`)
+- :func:`build` -- the reachable model of a :class:`Program`: its state generator
+  (:mod:`ltlmdp.prism.generator`) behind the explorer (:mod:`ltlmdp.explore`)
 - :func:`compile_expr` -- an expression to numpy code over arrays of states
 - :func:`expression_mask` -- the states of a built model where an expression holds (``--ltl`` atoms)
 - :func:`parse_constant_values` -- ``--const N=6,K=2`` to ``{"N": "6", "K": "2"}``
