@@ -37,6 +37,9 @@ FAST_BYTES = 200_000
 #: left out: herman.19 has 524,288 states but 3^19 = 1.16e9 transitions (about 14 GB for its
 #: matrix alone; Storm's build would need more)
 DTMC_SKIP = {"herman.19.prism"}
+#: left out: rabin.5's index.json count (157,464) is mcsta's of a cut build; its full build
+#: has 27,381,358 states (Storm), past the default state limit
+MDP_SKIP = {"rabin.5.prism"}
 
 
 def _manifest() -> list[dict]:
@@ -112,7 +115,7 @@ def _model_constants(path: Path, values: dict) -> dict:
             for k, v in values.items() if k in undefined}
 
 
-@pytest.mark.parametrize("path, values, cut_states", _qcomp() + _qcomp(
+@pytest.mark.parametrize("path, values, cut_states", _qcomp(skip=MDP_SKIP) + _qcomp(
     "qcomp-dtmc", DTMC_STATES, FAST_BYTES, DTMC_SKIP))
 def test_qcomp_models_load_with_their_constants(path, values, cut_states, bench_data):
     consts = _model_constants(path, values)
