@@ -21,7 +21,8 @@ OPTIONAL = {"gymnasium", "dask", "distributed", "matplotlib", "stormpy"}
 #: exceptions that are signals between two functions, caught by the caller (never raised
 #: to a user), so they stay outside the tree of ltlmdp.errors
 INTERNAL_SIGNALS = {"ltlmdp.automata.acd.AcdTooLarge", "ltlmdp.prism.compile.EvalError",
-                    "ltlmdp.prism.compile.ExprTypeError"}
+                    "ltlmdp.prism.compile.ExprTypeError",
+                    "ltlmdp.explore.interface.LenientFailure"}
 
 
 def _names(packages_only: bool) -> list[str]:
