@@ -16,6 +16,7 @@ __all__ = [
     "ModelError",
     "FormatError",
     "PrismError",
+    "JaniError",
     "LtlSyntaxError",
     "AutomatonError",
     "HoaError",
@@ -95,6 +96,14 @@ class PrismError(FormatError):
 
     ``str(err)`` names the file, line and column of the construct; ``detail`` shows
     the line with a caret and, for errors found while building, the state.
+    """
+
+
+class JaniError(FormatError):
+    """A JANI model that is malformed, ill-typed, unsupported or breaks its semantics.
+
+    ``str(err)`` names the file and the JSON path of the construct
+    (``model.jani: automata[0].edges[3].destinations[1]: ...``).
     """
 
 

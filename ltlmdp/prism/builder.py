@@ -31,7 +31,8 @@ def build(program: Program, *, deadlocks: Deadlocks = "selfloop",
           limit: int = DEFAULT_STATE_LIMIT,
           progress: Callable[[int, int], None] | None = None,
           terminal: ast.Expr | None = None, rewards: bool = True,
-          strategy: Strategy = "auto") -> tuple[MDP, BuildStats]:
+          strategy: Strategy = "auto",
+          generator: Callable[..., PrismGenerator] = PrismGenerator) -> tuple[MDP, BuildStats]:
     """The reachable MDP (or DTMC) of a checked program.
 
     Parameters
@@ -59,6 +60,10 @@ def build(program: Program, *, deadlocks: Deadlocks = "selfloop",
     strategy :
         The explorer's strategy (``"auto"``, ``"layered"``, ``"box"``): the same model
         whichever (:func:`ltlmdp.explore.explore`).
+    generator :
+        The state generator's class, called as ``generator(program, rewards=...)``: the
+        PRISM program's, or one derived from it for a language translated into a
+        checked program (JANI: :class:`ltlmdp.jani.generator.JaniGenerator`).
 
     Raises
     ------
@@ -70,7 +75,7 @@ def build(program: Program, *, deadlocks: Deadlocks = "selfloop",
     """
     if deadlocks not in ("error", "selfloop"):
         raise ValueError(f"deadlocks must be 'error' or 'selfloop', not {deadlocks!r}")
-    gen = PrismGenerator(program, rewards=rewards)
+    gen = generator(program, rewards=rewards)
     stop = None
     if terminal is not None:
         f = compile_expr(terminal, program.var_index, [v.type for v in program.variables],

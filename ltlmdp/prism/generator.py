@@ -716,7 +716,7 @@ class PrismGenerator:
                     continue
                 total = np.zeros(n)
                 for act, g, val in items:
-                    match = action >= n_actions if act is None else action == self.p.actions.index(act)
+                    match = self._matches(act, action, n_actions)
                     if not match.any():
                         continue
                     try:
@@ -729,6 +729,11 @@ class PrismGenerator:
                         raise self._fail(None, f"rewards {rname!r}: {exc.message}", exc.pos, k) from None
                 out[rname] = total
         return out
+
+    def _matches(self, act: str | None, action: np.ndarray, n_actions: int) -> np.ndarray:
+        """The choices (by action id) an action reward item of action *act* applies to
+        (None: every unlabelled command's)."""
+        return action >= n_actions if act is None else action == self.p.actions.index(act)
 
     # ------------------------------------------------------- initial states
     def initial_states(self, limit: int) -> np.ndarray:
