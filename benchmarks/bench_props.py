@@ -36,12 +36,17 @@ from benchmarks.instances import SHARED, have_stormpy
 PY = sys.executable
 QCOMP = SHARED / "qcomp"
 QCOMP_DTMC = SHARED / "qcomp-dtmc"
+QCOMP_JANI = SHARED / "qcomp-jani"
 
 #: the QComp MDP families of the issue
 FAMILIES = ("consensus", "csma", "firewire_dl", "wlan", "wlan_dl", "zeroconf", "zeroconf_dl", "ij",
             "rabin", "pnueli-zuck", "philosophers-mdp")
 #: the QComp DTMC families with probabilistic-reachability properties (in ``QCOMP_DTMC``)
 DTMC_FAMILIES = ("brp", "crowds", "egl", "haddad-monmege", "leader_sync", "nand")
+#: the QComp families in JANI (in ``QCOMP_JANI``; consensus and zeroconf also in ``QCOMP``)
+JANI_FAMILIES = ("beb", "blocksworld", "echoring", "elevators", "exploding-blocksworld",
+                 "rectangle-tireworld", "tireworld", "triangle-tireworld", "coupon", "consensus",
+                 "zeroconf")
 #: instances with more states than this (by index.json) are left out (a few 10^5 and a
 #: little beyond, so that several reach 10^5)
 MAX_STATES = 900_000
@@ -119,6 +124,45 @@ def qcomp_instances(families=FAMILIES, max_states: int = MAX_STATES, root: Path 
                     if r.get("property") in reach and ref is not None:
                         out.append(PropInstance(fam, model, props, _const_text(ov.get("values", [])),
                                                 r["property"], ref, min(counts)))
+    return out
+
+
+@dataclass(frozen=True)
+class JaniInstance:
+    """A JANI file of ``QCOMP_JANI`` with the constants of one ``open-parameter-values``
+    entry: Storm's state count (``index.json``'s) and the exact results it gives."""
+
+    family: str
+    model: Path
+    constants: str
+    states: int
+    results: tuple[tuple[str, bool | Fraction], ...]    # (property, exact value)
+
+    @property
+    def name(self) -> str:
+        return f"{self.model.stem}{' ' + self.constants if self.constants else ''}"
+
+
+def jani_instances(families=JANI_FAMILIES, max_states: int = 10**6, root: Path | None = None
+                   ) -> list[JaniInstance]:
+    """Every instance of the JANI families whose file is present, with at most *max_states*
+    states (index.json's count; the smallest where several tools report one)."""
+    root = root or QCOMP_JANI
+    out = []
+    for fam in families:
+        index = json.loads((root / fam / "index.json").read_text(), parse_int=_big_int)
+        for f in index["files"]:
+            model = root / fam / f["file"]
+            if not model.exists():
+                continue
+            for ov in f.get("open-parameter-values", []):
+                counts = [s["number"] for s in ov.get("states", []) if "number" in s]
+                if not counts or min(counts) > max_states:
+                    continue
+                res = tuple((r["property"], _value(r.get("value"))) for r in ov.get("results", [])
+                            if _value(r.get("value")) is not None)
+                out.append(JaniInstance(fam, model, _const_text(ov.get("values", [])), min(counts),
+                                        res))
     return out
 
 

@@ -60,8 +60,9 @@ EXIT_CODES = """exit codes:
   3  internal inconsistency: two parts of the program that check each other
      disagree (e.g. a certified probability above Pmax); please report it"""
 
-MODEL_HELP = ("model file (.drn, .drn.gz, .tra with .lab beside it, .json, or a PRISM-language "
-              ".prism/.nm/.pm file with --const for its undefined constants), example:NAME "
+MODEL_HELP = ("model file (.drn, .drn.gz, .tra with .lab beside it, .json, a PRISM-language "
+              ".prism/.nm/.pm file or a JANI .jani file, with --const for its undefined "
+              "constants), example:NAME "
               "(a shipped example, e.g. example:grid5x5), or gridworld[:N] (the paper's "
               "N x N grid world, N >= 5, default 5)")
 _GRIDWORLD = "gridworld"
@@ -104,7 +105,7 @@ def add_model_arguments(p: argparse.ArgumentParser, dest: str = "model",
     """The positional MODEL argument and ``--deadlocks``, the same for every command."""
     p.add_argument(dest, metavar=metavar, help=MODEL_HELP)
     p.add_argument("--const", action="append", metavar="NAME=VALUE[,...]",
-                   help="values of a PRISM model's undefined constants (and of a property "
+                   help="values of a PRISM or JANI model's undefined constants (and of a property "
                         "file's, with check --props), e.g. --const N=6,K=2 (repeatable; as "
                         "PRISM's -const)")
     p.add_argument("--deadlocks", choices=("error", "selfloop"), default=None,
@@ -152,7 +153,7 @@ def load_model_arg(args: Any, dest: str = "model", stage: "Stages | None" = None
                 f"the {n} x {n} grid world has {n * n:,} states, more than the state limit of "
                 f"{limit:,} states (raise it with --state-limit N)", source=text)
         return gridworld(n)
-    from ltlmdp.io import load_model, model_format, resolve_path
+    from ltlmdp.io import LANGUAGES, load_model, model_format, resolve_path
 
     consts: dict[str, str] = {} if constants is None else constants
     if constants is None and getattr(args, "const", None) is not None:
@@ -167,7 +168,7 @@ def load_model_arg(args: Any, dest: str = "model", stage: "Stages | None" = None
     model = load_model(text, deadlocks=deadlocks, constants=consts, progress=progress,
                        state_limit=getattr(args, "state_limit", None), terminal=terminal,
                        rewards=rewards)
-    if model.deadlocks_fixed and deadlocks is None and model_format(resolve_path(text)) == "prism":
+    if model.deadlocks_fixed and deadlocks is None and model_format(resolve_path(text)) in LANGUAGES:
         if stage is not None:
             stage.done()
         n = len(model.deadlocks_fixed)

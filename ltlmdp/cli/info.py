@@ -23,9 +23,10 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "info", help="show the size, initial state, actions and labels of a model file",
         description="Read a model (.drn, .drn.gz, .tra with .lab, .json, a PRISM-language "
-                    ".prism/.nm/.pm file, example:NAME for a shipped example, or gridworld[:N]) "
+                    ".prism/.nm/.pm file, a JANI .jani file, example:NAME for a shipped example, or "
+                    "gridworld[:N]) "
                     "and print its size, initial state, actions, labels (with the number of "
-                    "states carrying each) and, for a PRISM model, its variables.")
+                    "states carrying each) and, for a PRISM or JANI model, its variables.")
     add_model_arguments(p)
     p.add_argument("--json", action="store_true", help="print a JSON object (stable contract)")
     p.set_defaults(func=run)

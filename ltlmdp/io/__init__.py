@@ -8,10 +8,11 @@
 - :func:`read_drn`, :func:`write_drn` -- Storm's DRN format (``.drn``, ``.drn.gz``)
 - :func:`read_prism_explicit`, :func:`write_prism_explicit` -- PRISM's ``.tra``/``.lab``/``.sta``
 - :func:`read_json`, :func:`write_json` -- ltlmdp's own JSON schema (``docs/formats.md``)
-- PRISM-language models (``.prism``, ``.nm``, ``.pm``) are read by :func:`ltlmdp.prism.read_prism`
+- PRISM-language models (``.prism``, ``.nm``, ``.pm``) are read by :func:`ltlmdp.prism.read_prism`,
+  JANI models (``.jani``) by :func:`ltlmdp.jani.read_jani`
 
 Extensions: ``.drn``, ``.drn.gz``, ``.tra`` (with ``.lab`` beside it, optional
-``.sta``), ``.json`` and, for reading only, ``.prism``/``.nm``/``.pm``.
+``.sta``), ``.json`` and, for reading only, ``.prism``/``.nm``/``.pm`` and ``.jani``.
 ``load_model("example:NAME")`` loads a shipped example.
 """
 
@@ -33,12 +34,14 @@ from ltlmdp.util import did_you_mean
 __all__ = [
     "load_model", "save_model", "model_format", "resolve_path", "example_path", "example_names",
     "read_drn", "write_drn", "read_prism_explicit", "write_prism_explicit",
-    "read_json", "write_json", "FORMATS", "WRITABLE",
+    "read_json", "write_json", "FORMATS", "WRITABLE", "LANGUAGES",
 ]
 
 #: file extension -> format name
 FORMATS = {".drn": "drn", ".drn.gz": "drn", ".tra": "prism-explicit", ".json": "json",
-           ".prism": "prism", ".nm": "prism", ".pm": "prism"}
+           ".prism": "prism", ".nm": "prism", ".pm": "prism", ".jani": "jani"}
+#: formats of high-level models, built by their front end (constants, state limit, ...)
+LANGUAGES = ("prism", "jani")
 #: formats that :func:`save_model` writes
 WRITABLE = ("drn", "prism-explicit", "json")
 EXAMPLE_PREFIX = "example:"
@@ -111,7 +114,8 @@ def load_model(path: str | os.PathLike[str], *,
     ----------
     path :
         ``.drn``, ``.drn.gz``, ``.tra`` (``.lab`` beside it, optional ``.sta``),
-        ``.json``, or a PRISM-language model (``.prism``, ``.nm``, ``.pm``); or
+        ``.json``, a PRISM-language model (``.prism``, ``.nm``, ``.pm``) or a JANI model
+        (``.jani``); or
         ``example:NAME`` for a shipped example.
     deadlocks :
         ``"error"`` or ``"selfloop"``, see :meth:`MDP.from_arrays`. Default: ``"error"``
@@ -142,15 +146,16 @@ def load_model(path: str | os.PathLike[str], *,
         raise InputFileNotFound("no such file (expected a model file: "
                                 f"{', '.join(FORMATS)})", source=str(path))
     fmt = model_format(p)
-    if fmt == "prism":
-        from ltlmdp.prism import read_prism
-
-        return read_prism(p, constants, deadlocks=deadlocks or "selfloop", name=str(path),
-                          progress=progress, limit=state_limit, terminal=terminal,
-                          rewards=rewards)
+    if fmt in LANGUAGES:
+        if fmt == "prism":
+            from ltlmdp.prism import read_prism as read
+        else:
+            from ltlmdp.jani import read_jani as read
+        return read(p, constants, deadlocks=deadlocks or "selfloop", name=str(path),
+                    progress=progress, limit=state_limit, terminal=terminal, rewards=rewards)
     if constants:
         raise FormatError(f"constant values ({', '.join(constants)}) apply to PRISM-language "
-                          "models only (.prism, .nm, .pm)", source=str(path))
+                          "and JANI models only (.prism, .nm, .pm, .jani)", source=str(path))
     deadlocks = deadlocks or "error"
     if fmt == "drn":
         return read_drn(p, deadlocks=deadlocks, name=str(path))
@@ -166,7 +171,7 @@ def save_model(model: MDP, path: str | os.PathLike[str]) -> None:
     """
     fmt = model_format(path)
     if fmt not in WRITABLE:
-        raise FormatError("ltlmdp does not write PRISM-language models (expected an output "
+        raise FormatError("ltlmdp does not write PRISM-language or JANI models this way (expected an output "
                           f"file {', '.join(e for e, f in FORMATS.items() if f in WRITABLE)})",
                           source=str(path))
     if fmt == "drn":
