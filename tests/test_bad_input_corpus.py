@@ -758,6 +758,131 @@ def _prism_cases() -> None:
                 "the value of constant 'k')")
 
 
+# ------------------------------------------------------------------ JANI
+JANI_MODEL = {
+    "jani-version": 1, "name": "t", "type": "mdp", "features": ["derived-operators"],
+    "actions": [{"name": "a"}],
+    "constants": [{"name": "N", "type": "int", "value": 3}],
+    "variables": [
+        {"name": "x", "type": {"kind": "bounded", "base": "int", "lower-bound": 0, "upper-bound": "N"},
+         "initial-value": 0},
+        {"name": "goal", "type": "bool", "transient": True, "initial-value": False}],
+    "automata": [{
+        "name": "A",
+        "locations": [{"name": "l", "transient-values": [
+            {"ref": "goal", "value": {"op": "=", "left": "x", "right": "N"}}]}, {"name": "m"}],
+        "initial-locations": ["l"],
+        "edges": [
+            {"location": "l", "action": "a", "guard": {"exp": {"op": "<", "left": "x", "right": "N"}},
+             "destinations": [
+                 {"location": "l", "probability": {"exp": 0.5},
+                  "assignments": [{"ref": "x", "value": {"op": "+", "left": "x", "right": 1}}]},
+                 {"location": "m", "probability": {"exp": 0.5}}]},
+            {"location": "m", "destinations": [{"location": "l"}]}]}],
+    "system": {"elements": [{"automaton": "A"}], "syncs": [{"synchronise": ["a"], "result": "a"}]},
+    "properties": [{"name": "p", "expression": {
+        "op": "filter", "fun": "max", "states": {"op": "initial"},
+        "values": {"op": "Pmax", "exp": {"op": "F", "exp": "goal"}}}}],
+}
+
+#: (JSON path as keys, new value or _DELETE, what the one line must say or None)
+_DELETE = object()
+_EDGE = ["automata", 0, "edges", 0]
+_DEST = _EDGE + ["destinations", 0]
+JANI_CASES = [
+    (["automata"], _DELETE, None),
+    (["system"], _DELETE, None),
+    (["system", "elements"], _DELETE, "m.jani: system: missing field 'elements' (expected a list of "
+                                      "automaton instances)"),
+    (["automata", 0, "locations"], _DELETE, None),
+    (["automata", 0, "initial-locations"], _DELETE, None),
+    (_EDGE + ["destinations"], _DELETE, "m.jani: automata[0].edges[0]: missing field 'destinations' "
+                                        "(expected a list of destinations)"),
+    (_EDGE + ["location"], _DELETE, None),
+    (_DEST + ["location"], _DELETE, None),
+    (["variables", 0, "type"], _DELETE, None),
+    (["variables", 0, "type", "upper-bound"], _DELETE, None),
+    (["constants", 0, "name"], _DELETE, None),
+    (["automata", 0, "name"], _DELETE, None),
+    (_DEST + ["assignments", 0, "value"], _DELETE, None),
+    (["automata"], "A", "m.jani: automata: expected a list of automata, got a string"),
+    (["automata", 0], 7, None),
+    (_EDGE + ["destinations"], {}, None),
+    (_EDGE + ["guard"], 3, "m.jani: automata[0].edges[0].guard: expected an object, got a number"),
+    (_EDGE + ["guard", "exp"], "y", "m.jani: automata[0].edges[0].guard.exp: unknown identifier 'y'"),
+    (_EDGE + ["guard", "exp"], 1, None),
+    (_EDGE + ["guard", "exp"], {"op": "<", "left": "x"}, None),
+    (_EDGE + ["guard", "exp"], {"op": "nand", "left": True, "right": True}, None),
+    (_EDGE + ["guard", "exp"], [1], None),
+    (_DEST + ["probability", "exp"], True, None),
+    (_DEST + ["probability"], 0.5, None),
+    (_DEST + ["assignments", 0, "ref"], "y", "m.jani: automata[0].edges[0].destinations[0]."
+                                            "assignments[0].ref: unknown variable 'y'"),
+    (_DEST + ["assignments", 0, "value"], True, None),
+    (_DEST + ["assignments", 0, "value"], 0.5, None),
+    (_DEST + ["assignments", 0, "index"], "first", None),
+    (_DEST + ["location"], "q", None),
+    (_EDGE + ["action"], "b", None),
+    (["variables", 0, "type"], 7, None),
+    (["variables", 0, "type"], "real", None),
+    (["variables", 0, "type"], "int", None),
+    (["variables", 0, "initial-value"], 9, None),
+    (["variables", 0, "type", "lower-bound"], "x", None),
+    (["features"], ["arrays"], "m.jani: features[0]: the feature 'arrays' is not supported "
+                               "(supported: derived-operators, state-exit-rewards)"),
+    (["features"], ["functions"], None),
+    (["type"], "ctmc", None),
+    (["type"], 1, None),
+    (["constants", 0, "value"], "N", None),
+    (["constants", 0, "value"], True, None),
+    (["system", "syncs", 0, "synchronise"], ["b"], None),
+    (["system", "syncs", 0, "synchronise"], ["a", "a"], None),
+    (["system", "elements", 0, "automaton"], "B", None),
+    (["automata", 0, "locations", 0, "transient-values", 0, "ref"], "x", None),
+    (["automata", 0, "initial-locations"], ["z"], None),
+    # semantics, found while building: the edge's JSON path and the state
+    (_DEST + ["assignments", 0, "value"], {"op": "+", "left": "x", "right": 2},
+     "m.jani: automata[0].edges[0].destinations[0].assignments[0]: the update sets 'x' to 4, "
+     "outside its range [0..3] in state (x=2, A.location=0)"),
+    (_DEST + ["probability", "exp"], 0.6,
+     "m.jani: automata[0].edges[0]: the probabilities sum to 1.1 (expected 1 within 1e-09) in "
+     "state (x=0, A.location=0)"),
+    (_DEST + ["probability", "exp"], {"op": "-", "left": 0.5, "right": "x"}, None),
+    (_EDGE + ["guard", "exp"], {"op": "<", "left": {"op": "%", "left": 1, "right": "x"}, "right": 5},
+     None),
+]
+
+
+def _jani_with(path: list, value) -> str:
+    doc = json.loads(json.dumps(JANI_MODEL))
+    node = doc
+    for k in path[:-1]:
+        node = node[k]
+    if value is _DELETE:
+        del node[path[-1]]
+    else:
+        node[path[-1]] = value
+    return json.dumps(doc, indent=1)
+
+
+def _jani_cases() -> None:
+    text = json.dumps(JANI_MODEL, indent=1)
+    for cut in range(0, len(text) - 1, max(1, len(text) // 23)):
+        case(f"jani-truncated-{cut}", ["info", "m.jani"], {"m.jani": text[:cut]})
+    case("jani-not-utf8", ["info", "m.jani"], {"m.jani": b"\xff\xfe{}"})
+    case("jani-array", ["info", "m.jani"], {"m.jani": "[]"})
+    for k, (path, value, expect) in enumerate(JANI_CASES):
+        what = "delete" if value is _DELETE else "set"
+        case(f"jani-{what}-{k}-{'.'.join(map(str, path))}", ["info", "m.jani"],
+             {"m.jani": _jani_with(path, value)}, expect=None if expect is None else f"ltlmdp: {expect}")
+    case("jani-deadlock-error", ["info", "m.jani", "--deadlocks", "error"], {"m.jani": text})
+    case("jani-undefined-constant", ["info", "m.jani"],
+         {"m.jani": _jani_with(["constants", 0, "value"], _DELETE)},
+         expect="ltlmdp: m.jani: undefined constant N (give its value with --const N=...)")
+    case("jani-props-unknown-name", ["check", "m.jani", "--props", "m.jani", "--property", "q"],
+         {"m.jani": text})
+
+
 # --------------------------------------------------------------- outputs
 def _output_cases() -> None:
     model = {"m.drn": DRN}
@@ -786,6 +911,7 @@ _output_cases()
 _campaign_cases()
 _props_cases()
 _prism_cases()
+_jani_cases()
 _POLICY_START = len(CASES)
 
 

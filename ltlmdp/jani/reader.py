@@ -161,7 +161,7 @@ class _Reader:
         bad = not isinstance(v, kind) or (isinstance(v, bool) and bool not in (
             kind if isinstance(kind, tuple) else (kind,)))
         if bad:
-            raise self.fail(f"{key!r} is {_kind(v)} (expected {want})", f"{at}.{key}" if at else key)
+            raise self.fail(f"expected {want}, got {_kind(v)}", f"{at}.{key}" if at else key)
         return v
 
     def name_of(self, o: dict, at: str) -> str:
@@ -679,10 +679,11 @@ class _Reader:
             epos = self.pos(at)
             g = self.wrapped(e, "guard", at, scope, ast.Literal(True, epos))
             g = self.subst_transients(g, tvals.__getitem__, transients)
-            if loc_var is not None:
-                g = ast.Binary("&", ast.Binary("=", ast.Ident(variables[loc_var].name, epos),
-                                               ast.Literal(lnames.index(src), epos), epos), g, epos)
             guard = self.resolve(g, "bool", "the guard", var_types)
+            if loc_var is not None:
+                guard = fold(ast.Binary("&", ast.Binary(
+                    "=", ast.Ident(variables[loc_var].name, epos), ast.Literal(lnames.index(src), epos),
+                    epos), guard, epos), var_types)
             dests = self.get(e, "destinations", at, list, "a list of destinations")
             if not dests:
                 raise self.fail("no destinations (expected at least one)", f"{at}.destinations")

@@ -1,0 +1,209 @@
+"""JANI models (:mod:`ltlmdp.jani`) against Storm and against the PRISM front end.
+
+- every instance of ``tests/data/qcomp-jani`` (at most 10^6 states by ``index.json``)
+  builds to Storm's full model (``stormpy.parse_jani_model`` + ``build_model``, no
+  property): states, choices, transitions, initial states, and the states of every
+  label Storm makes (the transient Boolean variables, ``init``, ``deadlock``); the
+  instances of at most 20,000 states run in the normal suite, the others under
+  ``-m slow``;
+- consensus and zeroconf from the JANI file and from the PRISM file of
+  ``tests/data/qcomp`` build to the same model: the same states (by valuation) and,
+  state by state, the same choices (as sets of (successor valuation, probability));
+- the reader's semantics on small hand-written models: assignment indices, local
+  variables, synchronisation vectors with ``null``, edges no vector names, a byte-order
+  mark, ``restrict-initial``, variables without an initial value.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+
+import numpy as np
+import pytest
+
+from benchmarks.bench_props import QUICK_STATES, jani_instances
+from ltlmdp.errors import JaniError
+from ltlmdp.jani import parse_program, read_jani
+from ltlmdp.jani import build as build_jani
+from ltlmdp.prism import read_prism
+
+ALL = jani_instances()
+_seen: set = set()
+BUILDS = []
+for _i in ALL:
+    if (_i.model, _i.constants) not in _seen:
+        _seen.add((_i.model, _i.constants))
+        BUILDS.append(_i)
+SMALL = [pytest.param(i, id=i.name) for i in BUILDS if i.states <= QUICK_STATES]
+LARGE = [pytest.param(i, id=i.name, marks=pytest.mark.slow) for i in BUILDS if i.states > QUICK_STATES]
+
+
+def _consts(text: str) -> dict[str, str]:
+    return dict(item.split("=", 1) for item in filter(None, text.split(",")))
+
+
+def test_the_instances_cover_the_families():
+    assert {i.family for i in BUILDS} == {
+        "beb", "blocksworld", "echoring", "elevators", "exploding-blocksworld",
+        "rectangle-tireworld", "tireworld", "triangle-tireworld", "coupon", "consensus", "zeroconf"}
+
+
+@pytest.mark.storm
+@pytest.mark.parametrize("inst", SMALL + LARGE)
+def test_builds_as_storm(inst):
+    pytest.importorskip("stormpy")
+    from jani_storm import storm_jani
+
+    ours = read_jani(inst.model, _consts(inst.constants))
+    storm, _, _ = storm_jani(inst.model, inst.constants)
+    assert (ours.n_states, ours.n_choices, ours.n_transitions, len(ours.initial_states)) == (
+        storm.nr_states, storm.nr_choices, storm.nr_transitions, len(storm.initial_states))
+    for lab in storm.labeling.get_labels():
+        assert int(ours.labels[lab].sum()) == storm.labeling.get_states(lab).get_number_of_set_bits(), lab
+
+
+def _choices_by_valuation(m):
+    """valuation -> multiset of choices, each a frozenset of (successor valuation, probability)."""
+    val = m.valuations
+    names = list(val.names)
+    rows = [tuple(int(x) for x in r) for r in np.asarray(val.values)]
+    order = np.argsort(names)
+    keyed = [tuple(r[k] for k in order) for r in rows]
+    out = {}
+    for s in range(m.n_states):
+        choices = []
+        for c in m.choices_of(s):
+            succ, prob = m.successors(c)
+            choices.append(frozenset((keyed[t], round(float(p), 12)) for t, p in zip(succ, prob)))
+        out[keyed[s]] = Counter(choices)
+    return sorted(names), out
+
+
+PAIRS = [("consensus", "consensus.2", "K=2"), ("consensus", "consensus.2", "K=4"),
+         ("consensus", "consensus.4", "K=2"), ("zeroconf", "zeroconf", "N=20,K=2,reset=true"),
+         ("zeroconf", "zeroconf", "N=1000,K=4,reset=true")]
+
+
+@pytest.mark.parametrize("fam,stem,consts", PAIRS, ids=[f"{p[1]} {p[2]}" for p in PAIRS])
+def test_prism_and_jani_give_the_same_model(bench_data, fam, stem, consts):
+    c = _consts(consts)
+    a = read_prism(bench_data / "qcomp" / fam / f"{stem}.prism", c)
+    b = read_jani(bench_data / "qcomp-jani" / fam / f"{stem}.jani", c)
+    assert (a.n_states, a.n_choices, a.n_transitions) == (b.n_states, b.n_choices, b.n_transitions)
+    na, ca = _choices_by_valuation(a)
+    nb, cb = _choices_by_valuation(b)
+    assert na == nb
+    assert ca == cb
+    ia = {tuple(r) for r in np.asarray(a.valuations.values)[a.initial_states]}
+    ib = {tuple(r) for r in np.asarray(b.valuations.values)[b.initial_states]}
+    assert ia == ib
+
+
+# ------------------------------------------------------------ hand-made models
+def _model(automata, variables=(), syncs=None, actions=(), **extra):
+    doc = {"jani-version": 1, "name": "t", "type": "mdp", "actions": [{"name": a} for a in actions],
+           "variables": list(variables), "automata": automata,
+           "system": {"elements": [{"automaton": a["name"]} for a in automata]}, **extra}
+    if syncs is not None:
+        doc["system"]["syncs"] = syncs
+    return doc
+
+
+def _int(name, lo, hi, init=0, **kw):
+    return {"name": name, "type": {"kind": "bounded", "base": "int", "lower-bound": lo,
+                                   "upper-bound": hi}, "initial-value": init, **kw}
+
+
+def _edge(guard, dests, action=None, location="l"):
+    e = {"location": location, "guard": {"exp": guard}, "destinations": dests}
+    if action is not None:
+        e["action"] = action
+    return e
+
+
+def _build(doc, **kw):
+    return build_jani(parse_program(doc, source="t.jani"), **kw)[0]
+
+
+def _valuations(m):
+    return sorted(tuple(int(x) for x in r) for r in np.asarray(m.valuations.values))
+
+
+def test_assignment_indices_apply_in_order():
+    # index 0: y := x; index 1: x := y + 1 (sees the new y), z := y (also)
+    auto = {"name": "A", "locations": [{"name": "l"}], "initial-locations": ["l"], "edges": [
+        _edge({"op": "=", "left": "x", "right": 1}, [{"location": "l", "assignments": [
+            {"ref": "x", "value": {"op": "+", "left": "y", "right": 1}, "index": 1},
+            {"ref": "y", "value": "x"},
+            {"ref": "z", "value": "y", "index": 1}]}])]}
+    m = _build(_model([auto], [_int("x", 0, 5, 1), _int("y", 0, 5, 0), _int("z", 0, 5, 0)]))
+    assert _valuations(m) == [(1, 0, 0), (2, 1, 1)]
+
+
+def test_synchronisation_vectors():
+    # A and B synchronise on a (result go), A alone on b; B's edge with action c is in no
+    # vector: never taken; silent edges interleave
+    a = {"name": "A", "locations": [{"name": "l"}], "initial-locations": ["l"], "edges": [
+        _edge({"op": "<", "left": "x", "right": 2}, [{"location": "l", "assignments": [
+            {"ref": "x", "value": {"op": "+", "left": "x", "right": 1}}]}], "a"),
+        _edge({"op": "=", "left": "x", "right": 2}, [{"location": "l", "assignments": [
+            {"ref": "x", "value": 0}]}], "b")]}
+    b = {"name": "B", "locations": [{"name": "l"}, {"name": "m"}], "initial-locations": ["l"],
+         "variables": [_int("y", 0, 3, 0)], "edges": [
+        _edge(True, [{"location": "m"}], "a"),
+        _edge(True, [{"location": "l"}], "a", location="m"),
+        _edge(True, [{"location": "l", "assignments": [{"ref": "y", "value": 3}]}], "c"),
+        _edge({"op": "<", "left": "y", "right": 1}, [{"location": "m", "assignments": [
+            {"ref": "y", "value": 1}]}], location="m")]}
+    c = {"name": "C", "locations": [{"name": "l"}], "initial-locations": ["l"],
+         "variables": [_int("y", 0, 1, 0)], "edges": []}
+    doc = _model([a, b, c], [_int("x", 0, 3, 0)], actions=["a", "b", "c", "go"],
+                 syncs=[{"synchronise": ["a", "a", None], "result": "go"},
+                        {"synchronise": ["b", None, None]}])
+    m = _build(doc)
+    names = list(m.valuations.names)
+    assert names == ["x", "B.y", "C.y", "B.location"]     # y twice: named by automaton
+    got = [(v[0], v[1], v[3]) for v in _valuations(m)]
+    # B.y becomes 1 only by B's silent edge at m; 3 never (action c is in no vector)
+    assert got == [(0, 0, 0), (0, 1, 0), (1, 0, 1), (1, 1, 1), (2, 0, 0), (2, 1, 0)]
+    assert set(m.action_names) >= {"go", "syncs[1]", "B:3"}
+
+
+def test_byte_order_mark_and_restrict_initial(tmp_path):
+    auto = {"name": "A", "locations": [{"name": "l"}], "initial-locations": ["l"], "edges": [
+        _edge(True, [{"location": "l"}])]}
+    doc = _model([auto], [{"name": "x", "type": {"kind": "bounded", "base": "int",
+                                                  "lower-bound": 0, "upper-bound": 4}},
+                          {"name": "b", "type": "bool"}],
+                 **{"restrict-initial": {"exp": {"op": "∧", "left": {"op": "≥", "left": "x", "right": 3},
+                                                  "right": "b"}}})
+    p = tmp_path / "m.jani"
+    p.write_bytes(b"\xef\xbb\xbf" + json.dumps(doc).encode())
+    m = read_jani(p)
+    assert len(m.initial_states) == 2 and _valuations(m) == [(3, 1), (4, 1)]
+
+
+def test_unsupported_features_are_refused_by_name():
+    auto = {"name": "A", "locations": [{"name": "l"}], "initial-locations": ["l"], "edges": []}
+    for feat in ("arrays", "functions", "datatypes", "nondet-selection"):
+        with pytest.raises(JaniError, match=f"features\\[0\\]: the feature '{feat}' is not supported"):
+            parse_program(_model([auto], [_int("x", 0, 1)], features=[feat]), source="t.jani")
+
+
+def test_a_transient_real_is_a_reward_structure():
+    auto = {"name": "A", "locations": [{"name": "l", "transient-values": [
+        {"ref": "r", "value": {"op": "*", "left": 2, "right": "x"}}]}], "initial-locations": ["l"],
+        "edges": [_edge({"op": "<", "left": "x", "right": 2}, [
+            {"location": "l", "probability": {"exp": 0.5},
+             "assignments": [{"ref": "x", "value": {"op": "+", "left": "x", "right": 1}},
+                             {"ref": "q", "value": 4}]},
+            {"location": "l", "probability": {"exp": 0.5}}])]}
+    m = _build(_model([auto], [_int("x", 0, 2), {"name": "r", "type": "real", "transient": True,
+                                                   "initial-value": 0},
+                               {"name": "q", "type": "real", "transient": True, "initial-value": 0}]))
+    x = np.asarray(m.valuations.values)[:, 0]
+    assert np.array_equal(m.state_rewards["r"], 2.0 * x)
+    # q: 4 on the destination taken with probability 1/2: an expected 2 per step
+    act = m.action_rewards["q"]
+    assert set(np.round(act, 12).tolist()) == {2.0, 0.0}
