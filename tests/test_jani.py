@@ -17,6 +17,7 @@
 from __future__ import annotations
 
 import json
+import math
 from collections import Counter
 
 import numpy as np
@@ -207,3 +208,44 @@ def test_a_transient_real_is_a_reward_structure():
     # q: 4 on the destination taken with probability 1/2: an expected 2 per step
     act = m.action_rewards["q"]
     assert set(np.round(act, 12).tolist()) == {2.0, 0.0}
+
+
+# ------------------------------------------------------------------ properties
+def _prop_cases():
+    out = []
+    for inst in ALL:
+        index = json.loads((inst.model.parent / "index.json").read_text())
+        kinds = {p["name"]: p["type"] for p in index["properties"]}
+        for prop, ref in inst.results:
+            marks = [pytest.mark.slow] if inst.states > QUICK_STATES else []
+            out.append(pytest.param(inst, prop, ref, kinds[prop], id=f"{inst.name}: {prop}",
+                                    marks=marks))
+    return out
+
+
+#: the property kinds of index.json that ltlmdp checks; the others must be named as not
+#: supported, per property
+SUPPORTED_KINDS = {"prob-reach"}
+
+
+@pytest.mark.parametrize("inst,prop,ref,kind", _prop_cases())
+def test_properties_match_the_reference(inst, prop, ref, kind):
+    from clirun import run_cli
+
+    argv = ["check", str(inst.model), "--props", str(inst.model), "--property", prop, "--json"]
+    if inst.constants:
+        argv += ["--const", inst.constants]
+    rc, out, err = run_cli(argv)
+    (p,) = json.loads(out)["properties"]
+    if kind not in SUPPORTED_KINDS:
+        assert rc == 2 and p.get("not_supported") is True, (p, err)
+        assert p["error"].startswith("not supported: "), p
+        return
+    assert rc in (0, 1), err
+    if isinstance(ref, bool):
+        assert p["value"] is ref
+        return
+    exact = float(ref)
+    assert math.isclose(p["value"], exact, rel_tol=1e-6) or p["value"] == exact, (p, exact)
+    lo, hi = p["bounds"]
+    assert lo <= exact * (1 + 1e-12) and exact * (1 - 1e-12) <= hi, (p["bounds"], exact)

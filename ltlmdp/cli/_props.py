@@ -33,7 +33,8 @@ def add_arguments(p: argparse.ArgumentParser, source: argparse._MutuallyExclusiv
                              "'P>=0.9 [ !\"crash\" U<=20 \"done\" ]' (docs/properties.md)")
     source.add_argument("--props", metavar="FILE",
                         help="a PRISM property file (.props, .pctl; example:NAME for a shipped "
-                             "one): constants, labels, formulas and properties, each checked in turn")
+                             "one): constants, labels, formulas and properties, each checked in "
+                             "turn; or a JANI file (.jani), whose \"properties\" are checked")
     p.add_argument("--property", metavar="NAME[,NAME...]", action="append",
                    help="with --props: check only the properties of these names (repeatable)")
     p.add_argument("--build-full", action="store_true",
@@ -132,7 +133,16 @@ def outcome(args: argparse.Namespace, console: Console) -> Outcome:
         if args.props is not None:
             from ltlmdp.io import resolve_path
 
-            pfile = read_properties(resolve_path(args.props))
+            def model_format_of(path) -> str | None:
+                return "jani" if str(path).lower().endswith(".jani") else None
+
+            path = resolve_path(args.props)
+            if model_format_of(path) == "jani":    # a JANI file's "properties"
+                from ltlmdp.jani import read_properties as read_jani_properties
+
+                pfile = read_jani_properties(path, name=args.props)
+            else:
+                pfile = read_properties(path)
         else:
             pfile = parse_properties(args.prop, source="--prop")
             if len(pfile.properties) != 1:

@@ -50,12 +50,14 @@ def _kind(x: Any) -> str:
 
 
 def translate(j: Any, path: str, name: Callable[[str, str], ast.Expr], pos: ast.Pos | None,
-              source: str) -> ast.Expr:
+              source: str, special: Callable[..., ast.Expr | None] | None = None) -> ast.Expr:
     """The AST of the JANI expression *j* found at JSON *path*.
 
     *name(identifier, path)* gives the node for an identifier (raising for an unknown
-    one); every node gets *pos*. A malformed expression is a :class:`JaniError` naming
-    the JSON path of the offending part.
+    one); every node gets *pos*. *special(object, path, translate)*, when given, may
+    translate an operator object first (property operators), else returns None. A
+    malformed expression is a :class:`JaniError` naming the JSON path of the offending
+    part.
     """
     def fail(message: str, at: str) -> JaniError:
         return JaniError(f"{at}: {message}", source=source)
@@ -86,6 +88,10 @@ def translate(j: Any, path: str, name: Callable[[str, str], ast.Expr], pos: ast.
             raise fail("missing field \"op\" (expected an operator)", at)
         if not isinstance(op, str):
             raise fail(f"\"op\" is {_kind(op)} (expected an operator name)", at + ".op")
+        if special is not None:
+            out = special(x, at, tr)
+            if out is not None:
+                return out
 
         def arg(key: str) -> ast.Expr:
             if key not in x:
