@@ -249,3 +249,63 @@ def test_properties_match_the_reference(inst, prop, ref, kind):
     assert math.isclose(p["value"], exact, rel_tol=1e-6) or p["value"] == exact, (p, exact)
     lo, hi = p["bounds"]
     assert lo <= exact * (1 + 1e-12) and exact * (1 - 1e-12) <= hi, (p["bounds"], exact)
+
+
+# ------------------------------------------------------------------ convert
+CONVERT = [("models", "coin2-2.nm", ""), ("models", "mutual4.nm", ""), ("models", "phil-nofair4.nm", ""),
+           ("models", "robot.nm", ""), ("models", "two_dice.nm", ""), ("models", "rooms.prism", ""),
+           ("qcomp/consensus", "consensus.2.prism", "K=2"),
+           ("qcomp/zeroconf", "zeroconf.prism", "N=20,K=2,reset=true"),
+           ("qcomp-dtmc/brp", "brp.prism", "N=16,MAX=2")]
+
+
+@pytest.mark.parametrize("folder,name,consts", CONVERT, ids=[c[1] for c in CONVERT])
+def test_convert_prism_to_jani(tmp_path, bench_data, folder, name, consts):
+    """The JANI file convert writes: Storm reads it back with our PRISM build's sizes and
+    labels, and our JANI reader builds it to the same model (same numbering, rewards)."""
+    from clirun import run_cli
+
+    src = bench_data / folder / name
+    if not src.exists():
+        pytest.fail(f"missing test data {src}")
+    out = tmp_path / "m.jani"
+    argv = ["convert", str(src), str(out)] + (["--const", consts] if consts else [])
+    rc, _, err = run_cli(argv)
+    assert rc == 0, err
+    ours = read_prism(src, _consts(consts))
+    back = read_jani(out)
+    assert (ours.n_states, ours.n_choices, ours.n_transitions) == (back.n_states, back.n_choices,
+                                                                   back.n_transitions)
+    for arr in ("row_starts", "indptr", "succ", "prob", "initial_states"):
+        assert np.array_equal(getattr(ours, arr), getattr(back, arr)), arr
+    for lab in ours.labels:
+        assert np.array_equal(ours.labels[lab], back.labels[lab]), lab
+    assert back.kind == ours.kind
+    for r in ours.state_rewards:
+        assert np.array_equal(ours.state_rewards[r], back.state_rewards[r]), r
+    for r in ours.action_rewards:
+        assert np.allclose(ours.action_rewards[r], back.action_rewards[r]), r
+    pytest.importorskip("stormpy")
+    from jani_storm import storm_jani
+
+    storm, _, _ = storm_jani(out)
+    assert (storm.nr_states, storm.nr_choices, storm.nr_transitions) == (
+        ours.n_states, ours.n_choices, ours.n_transitions)
+    for lab in ours.labels:
+        if lab in storm.labeling.get_labels():
+            assert storm.labeling.get_states(lab).get_number_of_set_bits() == int(ours.labels[lab].sum())
+
+
+def test_convert_jani_to_drn(tmp_path, bench_data):
+    from clirun import run_cli
+
+    from ltlmdp.io import read_drn
+
+    src = bench_data / "qcomp-jani" / "consensus" / "consensus.2.jani"
+    rc, out, err = run_cli(["convert", str(src), str(tmp_path / "m.drn"), "--const", "K=2"])
+    assert rc == 0, err
+    a = read_jani(src, {"K": "2"})
+    b = read_drn(tmp_path / "m.drn")
+    assert (b.n_states, b.n_choices, b.n_transitions) == (a.n_states, a.n_choices, a.n_transitions)
+    want = {k: int(v.sum()) for k, v in a.labels.items() if v.any()}   # (DRN has no empty label)
+    assert {k: int(v.sum()) for k, v in b.labels.items() if k in want} == want
