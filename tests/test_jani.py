@@ -86,7 +86,9 @@ PAIRS = [("consensus", "consensus.2", "K=2"), ("consensus", "consensus.2", "K=4"
          ("zeroconf", "zeroconf", "N=1000,K=4,reset=true")]
 
 
-@pytest.mark.parametrize("fam,stem,consts", PAIRS, ids=[f"{p[1]} {p[2]}" for p in PAIRS])
+@pytest.mark.parametrize("fam,stem,consts", [
+    pytest.param(*p, id=f"{p[1]} {p[2]}", marks=[pytest.mark.slow] if p[1] == "consensus.4" else [])
+    for p in PAIRS])
 def test_prism_and_jani_give_the_same_model(bench_data, fam, stem, consts):
     c = _consts(consts)
     a = read_prism(bench_data / "qcomp" / fam / f"{stem}.prism", c)
