@@ -315,9 +315,9 @@ def main(argv: list[str] | None = None) -> int:
     b.add_argument("--out", default="bench-out", help="output folder (default: bench-out)")
     b.add_argument("--rounds", type=int, default=0, help="interleaved rounds (default 2; 1 with --quick)")
     b.add_argument("--only", default=None, help="only instances whose name contains this text")
-    b.add_argument("--set", default="all", choices=("all", "mdp", "deep", "dtmc"),
-                   help="one set of rows: QComp MDPs and examples, deep generated models, or QComp "
-                        "DTMCs (default: all)")
+    b.add_argument("--set", default="all", choices=("all", "mdp", "deep", "dtmc", "jani"),
+                   help="one set of rows: QComp MDPs and examples, deep generated models, QComp "
+                        "DTMCs, or QComp models in JANI (default: all)")
     b.add_argument("--timeout", type=float, default=900.0, help="time limit of each run in seconds")
     b.set_defaults(func=bench_build.run)
     bs = sub.add_parser("build-summary", help="the table of a build run from its build.json")

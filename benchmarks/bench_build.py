@@ -19,8 +19,10 @@ many (the exploration's cost per layer shows there) -- a chain ``x : [0..N]`` wi
 two-dimensional random walk of 707 x 707 = 499,849 states, and a 250,000-step timer
 beside a three-state module (750,003 states); ``dtmc``, every QComp DTMC of
 ``tests/data/qcomp-dtmc`` of at most 10^6 states (index.json's count; herman.19 left out,
-see :data:`DTMC_LEFT_OUT`). Storm builds each without properties, as ``ltlmdp info``
-does (index.json may count a build cut by a property).
+see :data:`DTMC_LEFT_OUT`); ``jani``, every JANI instance of ``tests/data/qcomp-jani``
+(Storm through ``stormpy.parse_jani_model``; consensus and zeroconf are also PRISM rows
+of ``mdp``, to compare the two front ends). Storm builds each without properties, as
+``ltlmdp info`` does (index.json may count a build cut by a property).
 
 ``phil-nofair6`` is written here: the PRISM example ``phil-nofair5.nm`` of the
 shared set generalised to six philosophers (the shared set leaves it out for its
@@ -84,6 +86,21 @@ DTMC_LEFT_OUT = {"herman.19.prism": "3^19 = 1.16e9 transitions: about 14 GB for 
 DTMC_MAX_STATES = 1_000_000
 
 
+def _jani_instances() -> list[BuildInstance]:
+    """Every JANI instance of ``qcomp-jani`` (:func:`benchmarks.bench_props.jani_instances`:
+    at most 10^6 states by index.json), once per file and constants."""
+    from benchmarks.bench_props import jani_instances
+
+    out, seen = [], set()
+    for i in jani_instances():
+        rel = str(i.model.relative_to(SHARED))
+        if (rel, i.constants) in seen:
+            continue
+        seen.add((rel, i.constants))
+        out.append(BuildInstance(f"{i.name} (jani)", rel, i.constants, "jani"))
+    return out
+
+
 def _dtmc_instances() -> list[BuildInstance]:
     """Every instance of ``qcomp-dtmc/*/index.json`` of at most DTMC_MAX_STATES states."""
     out = []
@@ -130,6 +147,7 @@ INSTANCES = [
     BuildInstance("walk 707x707", "generated:walk2d-707.pm", "", "deep"),
     BuildInstance("timer 250k + module", "generated:timer-250k.pm", "", "deep"),
     *_dtmc_instances(),
+    *_jani_instances(),
 ]
 QUICK = ("philosophers-mdp.3", "consensus.4 K=2", "csma.3-2", "wlan.3", "zeroconf K=2",
          "phil-nofair5", "chain 10^5 (dtmc)", "brp N=64,MAX=5", "crowds TotalRuns=4,CrowdSize=5",
@@ -205,7 +223,7 @@ def _row_cells(rows: dict[str, dict]) -> dict:
 
 #: the headings of the sets of rows, in the order printed
 GROUPS = {"mdp": "QComp MDPs and PRISM examples", "deep": "Deep models (generated)",
-          "dtmc": "QComp DTMCs (up to 10^6 states)"}
+          "dtmc": "QComp DTMCs (up to 10^6 states)", "jani": "QComp models in JANI (up to 10^6 states)"}
 
 
 def _notes(rows: list[dict], by: dict[str, dict[str, dict]]) -> list[str]:

@@ -311,3 +311,26 @@ def test_convert_jani_to_drn(tmp_path, bench_data):
     assert (b.n_states, b.n_choices, b.n_transitions) == (a.n_states, a.n_choices, a.n_transitions)
     want = {k: int(v.sum()) for k, v in a.labels.items() if v.any()}   # (DRN has no empty label)
     assert {k: int(v.sum()) for k, v in b.labels.items() if k in want} == want
+
+
+def test_an_edge_in_two_vectors_and_a_shared_result():
+    # A's edge a takes part in two vectors (with B's b and with B's c), both named r:
+    # one edge, two choices named r; B's edges b and c lead to different values
+    a = {"name": "A", "locations": [{"name": "l"}], "initial-locations": ["l"], "edges": [
+        _edge({"op": "=", "left": "x", "right": 0}, [
+            {"location": "l", "probability": {"exp": 0.5}, "assignments": [{"ref": "x", "value": 1}]},
+            {"location": "l", "probability": {"exp": 0.5}, "assignments": [{"ref": "x", "value": 2}]}],
+            "a")]}
+    b = {"name": "B", "locations": [{"name": "l"}], "initial-locations": ["l"], "edges": [
+        _edge(True, [{"location": "l", "assignments": [{"ref": "y", "value": 1}]}], "b"),
+        _edge(True, [{"location": "l", "assignments": [{"ref": "y", "value": 2}]}], "c")]}
+    doc = _model([a, b], [_int("x", 0, 2), _int("y", 0, 2)], actions=["a", "b", "c", "r"],
+                 syncs=[{"synchronise": ["a", "b"], "result": "r"},
+                        {"synchronise": ["a", "c"], "result": "r"}])
+    m = _build(doc)
+    assert _valuations(m) == [(0, 0), (1, 1), (1, 2), (2, 1), (2, 2)]
+    init_choices = [m.choice_names()[c] for c in m.choices_of(m.initial)]
+    assert init_choices == ["r", "r"]
+    for c in m.choices_of(m.initial):
+        succ, prob = m.successors(c)
+        assert sorted(prob.tolist()) == [0.5, 0.5]

@@ -155,7 +155,7 @@ def load_model(path: str | os.PathLike[str], *,
                     progress=progress, limit=state_limit, terminal=terminal, rewards=rewards)
     if constants:
         raise FormatError(f"constant values ({', '.join(constants)}) apply to PRISM-language "
-                          "and JANI models only (.prism, .nm, .pm, .jani)", source=str(path))
+                          "models only (.prism, .nm, .pm; and JANI models, .jani)", source=str(path))
     deadlocks = deadlocks or "error"
     if fmt == "drn":
         return read_drn(p, deadlocks=deadlocks, name=str(path))

@@ -7,8 +7,11 @@ vectorised guards, updates, checks and synchronisation -- with what differs:
 
 - errors name the JSON path of the edge, destination or assignment and the
   state's valuation (``automata[0].edges[3].destinations[1]: ... in state (x=1)``);
-- the choice of a silent edge is named ``AUTOMATON:EDGE`` (the edge's index);
-- an action reward item of a silent edge applies to that edge's choices only.
+- the choice of a silent edge is named ``AUTOMATON:EDGE`` (the edge's index), that of a
+  synchronisation vector by its result (several vectors may share one);
+- an action reward item of a silent edge applies to that edge's choices only;
+- an edge that takes part in several synchronisation vectors is one command per vector
+  (same guard, same destinations): it is evaluated once per batch, for all of them.
 """
 
 from __future__ import annotations
@@ -31,6 +34,28 @@ class JaniGenerator(PrismGenerator):
         self.p: JaniProgram = program
         for cmd in self.unlabelled:
             self.action_names[cmd.name_id] = program.edge_names[cmd.index]
+        for ai, shown in enumerate(program.action_results):
+            self.action_names[ai] = shown
+        # commands that are copies of one edge (the reader shares its guard and updates)
+        first: dict[tuple[int, int], int] = {}
+        self._edge_of = [first.setdefault((id(c.source.guard), id(c.source.updates)), c.index)
+                         for c in self.cmds]
+        self._enabled_edges: dict[int, object] = {}
+
+    def _blocks(self, batch, keys, v):
+        self._enabled_edges = {}
+        try:
+            return super()._blocks(batch, keys, v)
+        finally:
+            self._enabled_edges = {}
+
+    def _enable(self, cmd: _Cmd, v, keys, allowed):
+        edge = self._edge_of[cmd.index]
+        if edge in self._enabled_edges:
+            return self._enabled_edges[edge]
+        out = super()._enable(cmd, v, keys, allowed)
+        self._enabled_edges[edge] = out
+        return out
 
     def error(self, message: str) -> JaniError:
         return JaniError(message, source=self.p.source)

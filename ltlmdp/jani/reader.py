@@ -76,8 +76,11 @@ class JaniProgram(Program):
     #: identifier in the file's global scope -> the program's variable name
     global_names: Mapping[str, str] = field(default_factory=dict, repr=False)
     transients: Mapping[str, Transient] = field(default_factory=dict, repr=False)
-    #: per command, the edge's JSON path and whether it is silent
+    #: per command, its choice's name for a silent edge (``AUTOMATON:EDGE``)
     edge_names: tuple[str, ...] = field(default=(), repr=False)
+    #: per action (synchronisation vector), the name its choices carry: the vector's result
+    #: (``actions`` are unique: a result of several vectors gets primes there)
+    action_results: tuple[str, ...] = field(default=(), repr=False)
 
     def path(self, pos: ast.Pos | None) -> str | None:
         if pos is None or not 1 <= pos.line <= len(self.paths):
@@ -532,6 +535,7 @@ class _Reader:
         commands: list[CheckedCommand] = []
         edge_names: list[str] = []
         action_names: list[str] = []
+        results: list[str] = []
         alphabets: list[set[str]] = [set() for _ in autos]
         rewards_steps: dict[str, list[tuple[str | None, ast.Expr, ast.Expr, ast.Pos | None]]] = {}
         # per automaton: its edges, translated once
@@ -551,10 +555,11 @@ class _Reader:
             # the edges of each automaton taking part, each a copy with the vector's action
             if any(not [e for e in edges_of[mi] if e[0] == act] for mi, act in parts):
                 continue                  # some automaton has no edge with its action: never
-            name = result if result is not None else f"syncs[{k}]"
+            name = shown = result if result is not None else f"syncs[{k}]"
             while name in action_names:
                 name += "'"
             action_names.append(name)
+            results.append(shown)
             for mi, act in parts:
                 alphabets[mi].add(name)
                 for e_act, cmd, rew in edges_of[mi]:
@@ -609,7 +614,7 @@ class _Reader:
             alphabets=tuple(frozenset(s) for s in alphabets), labels=labels,
             rewards=tuple(rewards), init=init, constants=self.values, formulas={}, text="",
             paths=tuple(self.paths), properties=tuple(props), global_names=gscope,
-            transients=transients, edge_names=tuple(edge_names))
+            transients=transients, edge_names=tuple(edge_names), action_results=tuple(results))
 
     def const_scope(self) -> dict[str, str]:
         return {n: n for n in self.values}
