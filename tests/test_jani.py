@@ -334,3 +334,41 @@ def test_an_edge_in_two_vectors_and_a_shared_result():
     for c in m.choices_of(m.initial):
         succ, prob = m.successors(c)
         assert sorted(prob.tolist()) == [0.5, 0.5]
+
+
+def _index_counts(inst) -> list[int]:
+    index = json.loads((inst.model.parent / "index.json").read_text())
+    for f in index["files"]:
+        if f["file"] != inst.model.name:
+            continue
+        for ov in f["open-parameter-values"]:
+            vals = ",".join(f"{v['name']}=" + (("true" if v["value"] else "false")
+                                              if isinstance(v["value"], bool) else str(v["value"]))
+                            for v in ov.get("values", []))
+            if vals == inst.constants:
+                return [s["number"] for s in ov["states"]]
+    raise AssertionError(f"{inst.name} not in index.json")
+
+
+#: zeroconf's index.json counts Storm's full build (670 states for K=2); with the
+#: properties' cut at the target states ours has fewer (659), as our build of the PRISM
+#: file with its property file has
+CUT_BELOW_INDEX = {"zeroconf"}
+
+
+@pytest.mark.parametrize("inst", [pytest.param(i, id=i.name) for i in BUILDS if i.states <= QUICK_STATES])
+def test_the_property_cut_build_has_index_jsons_state_count(inst):
+    """Built for all its properties (states that decide them not expanded, as Storm does),
+    an instance has the state count index.json gives (Storm's)."""
+    from clirun import run_cli
+
+    argv = ["check", str(inst.model), "--props", str(inst.model), "--json"]
+    if inst.constants:
+        argv += ["--const", inst.constants]
+    rc, out, err = run_cli(argv)
+    states = json.loads(out)["model"]["states"]
+    counts = _index_counts(inst)
+    if inst.family in CUT_BELOW_INDEX:
+        assert states < min(counts)
+    else:
+        assert states in counts, (states, counts)
