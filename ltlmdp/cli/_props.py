@@ -133,11 +133,8 @@ def outcome(args: argparse.Namespace, console: Console) -> Outcome:
         if args.props is not None:
             from ltlmdp.io import resolve_path
 
-            def model_format_of(path) -> str | None:
-                return "jani" if str(path).lower().endswith(".jani") else None
-
             path = resolve_path(args.props)
-            if model_format_of(path) == "jani":    # a JANI file's "properties"
+            if path.name.lower().endswith(".jani"):    # a JANI file's "properties"
                 from ltlmdp.jani import read_properties as read_jani_properties
 
                 pfile = read_jani_properties(path, name=args.props)
