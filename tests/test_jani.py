@@ -372,3 +372,33 @@ def test_the_property_cut_build_has_index_jsons_state_count(inst):
         assert states < min(counts)
     else:
         assert states in counts, (states, counts)
+
+
+# ------------------------------------------------------------ random programs
+@pytest.mark.parametrize("seed", [pytest.param(s, marks=[pytest.mark.slow] if s >= 12 else [])
+                                  for s in range(212)])
+def test_random_programs_through_jani(tmp_path, seed):
+    """A random PRISM program (tests/prism_gen.py: renamed modules, synchronisation, init
+    blocks, DTMCs), written as JANI and read back, builds to the PRISM build's model; Storm
+    builds the JANI file to the same sizes."""
+    from prism_gen import random_program
+
+    from ltlmdp.jani.writer import write_jani
+    from ltlmdp.prism import build, check, parse_model
+
+    gen = random_program(seed)
+    program = check(parse_model(gen.text, source="p.nm"), gen.constants)
+    ours = build(program)[0]
+    path = tmp_path / "p.jani"
+    write_jani(program, path)
+    back = read_jani(path)
+    for arr in ("row_starts", "indptr", "succ", "prob", "initial_states"):
+        assert np.array_equal(getattr(ours, arr), getattr(back, arr)), (arr, gen.text)
+    for lab in ours.labels:
+        assert np.array_equal(ours.labels[lab], back.labels[lab]), (lab, gen.text)
+    pytest.importorskip("stormpy")
+    from jani_storm import storm_jani
+
+    storm, _, _ = storm_jani(path)
+    assert (storm.nr_states, storm.nr_choices, storm.nr_transitions, len(storm.initial_states)) == (
+        ours.n_states, ours.n_choices, ours.n_transitions, len(ours.initial_states)), gen.text
