@@ -402,3 +402,90 @@ def test_random_programs_through_jani(tmp_path, seed):
     storm, _, _ = storm_jani(path)
     assert (storm.nr_states, storm.nr_choices, storm.nr_transitions, len(storm.initial_states)) == (
         ours.n_states, ours.n_choices, ours.n_transitions, len(ours.initial_states)), gen.text
+
+
+def random_jani(seed: int) -> dict:
+    """A random JANI MDP or DTMC: 2-3 automata of 1-3 locations, each with a local variable,
+    a global int and bool, silent and labelled edges, synchronisation vectors (some with
+    ``null``, some actions in no vector), assignment indices, probabilistic destinations,
+    a transient Boolean label and restrict-initial."""
+    rng = np.random.default_rng(seed)
+    n_aut = int(rng.integers(2, 4))
+    acts = ["a", "b", "c"]
+    automata = []
+    for k in range(n_aut):
+        n_loc = int(rng.integers(1, 4))
+        hi = int(rng.integers(1, 4))
+        x = "x"
+
+        def cmp():
+            v, top = (x, hi) if rng.random() < 0.6 else ("g", 3)
+            return {"op": str(rng.choice(["=", "≠", "<", "≤", ">", "≥"])), "left": v,
+                    "right": int(rng.integers(0, top + 1))}
+
+        edges = []
+        for _ in range(int(rng.integers(2, 6))):
+            act = None if rng.random() < 0.4 else str(rng.choice(acts))
+            guard = cmp() if rng.random() < 0.5 else {"op": "∧", "left": cmp(), "right": "f"
+                                                      if rng.random() < 0.5 else {"op": "¬", "exp": "f"}}
+            dests = []
+            probs = [1.0] if rng.random() < 0.4 else [0.25, 0.75]
+            for p in probs:
+                assigns = [{"ref": x, "value": str(rng.choice([
+                    "min", "max"])) == "min" and {"op": "min", "left": {"op": "+", "left": x, "right": 1},
+                                                   "right": hi} or {"op": "max", "left": {
+                                                       "op": "-", "left": x, "right": 1}, "right": 0}}]
+                if act is None and rng.random() < 0.5:      # the globals: silent edges only
+                    assigns.append({"ref": "g", "value": {"op": "%", "left": {"op": "+", "left": x,
+                                                                               "right": "g"}, "right": 4},
+                                    "index": int(rng.integers(0, 2))})
+                    assigns.append({"ref": "f", "value": {"op": "¬", "exp": "f"}})
+                if rng.random() < 0.3:                      # y sees the new x (index 1)
+                    assigns[0]["index"] = 0
+                    assigns.append({"ref": "y", "value": {"op": "min", "left": x, "right": 1},
+                                    "index": 1})
+                dests.append({"location": f"l{int(rng.integers(0, n_loc))}",
+                              "probability": {"exp": p}, "assignments": assigns})
+            e = {"location": f"l{int(rng.integers(0, n_loc))}", "guard": {"exp": guard},
+                 "destinations": dests}
+            if act is not None:
+                e["action"] = act
+            edges.append(e)
+        locs = [{"name": f"l{i}"} for i in range(n_loc)]
+        if k == 0:
+            locs[0]["transient-values"] = [{"ref": "t", "value": {"op": "=", "left": x, "right": hi}}]
+        automata.append({"name": f"A{k}", "locations": locs, "initial-locations": ["l0"],
+                         "variables": [_int("x", 0, hi, 0), _int("y", 0, 1, 0)], "edges": edges})
+    syncs = []
+    for act in acts:
+        if rng.random() < 0.8:
+            vec = [act if rng.random() < 0.7 else None for _ in range(n_aut)]
+            if any(vec):
+                syncs.append({"synchronise": vec, "result": act})
+    doc = _model(automata, [_int("g", 0, 3, 0), {"name": "f", "type": "bool", "initial-value": False},
+                            {"name": "t", "type": "bool", "transient": True, "initial-value": False}],
+                 syncs=syncs, actions=acts)
+    if rng.random() < 0.3:
+        doc["type"] = "dtmc"
+    if rng.random() < 0.3:
+        del doc["variables"][0]["initial-value"]
+        doc["restrict-initial"] = {"exp": {"op": "≤", "left": "g", "right": 1}}
+    return doc
+
+
+@pytest.mark.parametrize("seed", [pytest.param(s, marks=[pytest.mark.slow] if s >= 15 else [])
+                                  for s in range(215)])
+def test_random_jani_models_build_as_storm(tmp_path, seed):
+    pytest.importorskip("stormpy")
+    from jani_storm import storm_jani
+
+    doc = random_jani(seed)
+    path = tmp_path / "r.jani"
+    path.write_text(json.dumps(doc))
+    ours = read_jani(path)
+    storm, _, _ = storm_jani(path)
+    assert (ours.n_states, ours.n_choices, ours.n_transitions, len(ours.initial_states)) == (
+        storm.nr_states, storm.nr_choices, storm.nr_transitions, len(storm.initial_states)), \
+        json.dumps(doc)
+    for lab in storm.labeling.get_labels():
+        assert int(ours.labels[lab].sum()) == storm.labeling.get_states(lab).get_number_of_set_bits(), lab
