@@ -66,13 +66,31 @@ with open(report, "w") as fh:
 """
 
 
+def tool_environment() -> dict[str, str]:
+    """The environment the tools run in: this one, with Python's bytecode caches on.
+
+    An installed package runs from compiled bytecode (pip compiles it at install time,
+    an editable install writes ``__pycache__`` on first import); a shell with
+    ``PYTHONDONTWRITEBYTECODE`` set would make every timed run of a Python tool
+    recompile its modules from source, which no installed tool does. Both peers get
+    the same environment.
+    """
+    env = dict(os.environ)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
+
+
 def run_process(cmd: Sequence[str], *, timeout: float | None = None, env: dict | None = None) -> Run:
     """Run *cmd* to completion and account for its time and memory (``os.wait4``).
 
     The command is started by a small launcher process (see ``_LAUNCHER``) so
     that its peak resident memory is its own; on *timeout* the whole process
-    group is killed and the run gets return code -9.
+    group is killed and the run gets return code -9. *env* defaults to
+    :func:`tool_environment`.
     """
+    if env is None:
+        env = tool_environment()
+    compile_bytecode()
     with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err, \
             tempfile.TemporaryDirectory() as tmp:
         report = Path(tmp) / "rusage.json"
@@ -107,10 +125,30 @@ def run_process(cmd: Sequence[str], *, timeout: float | None = None, env: dict |
     return Run(r["wall"], r["user"], r["sys"], r["maxrss_kb"] / 1024.0, r["returncode"], stdout, stderr)
 
 
+_COMPILED = False
+
+
+def compile_bytecode() -> None:
+    """Write the bytecode caches of this checkout's packages (once per process), as an
+    installation does, so that no timed run compiles them (see :func:`tool_environment`)."""
+    global _COMPILED
+    if _COMPILED:
+        return
+    import compileall
+
+    root = Path(__file__).resolve().parents[1]
+    for pkg in ("ltlmdp", "checker", "synth", "benchmarks"):
+        if (root / pkg).is_dir():
+            compileall.compile_dir(str(root / pkg), quiet=1)
+    _COMPILED = True
+
+
 def interleave(
     jobs: Sequence[tuple[str, Callable[[], Run]]], rounds: int, *, progress: Callable[[str], None] | None = None
 ) -> dict[str, list[Run]]:
-    """Run each job once per round, in turn; returns the runs per job name."""
+    """Run each job once per round, in turn; returns the runs per job name (the
+    checkout's bytecode compiled first, :func:`compile_bytecode`)."""
+    compile_bytecode()
     out: dict[str, list[Run]] = {name: [] for name, _ in jobs}
     for r in range(rounds):
         for name, job in jobs:
