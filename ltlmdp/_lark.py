@@ -38,24 +38,34 @@ def _build(text: str, options: dict[str, Any]) -> lark.Lark:
     return lark.Lark(text, parser="lalr", lexer="contextual", **options)
 
 
-def load_parser(package: str, grammar: str, *, tables: str | None = None, **options: Any) -> lark.Lark:
+def load_parser(package: str, grammar: str, *, tables: str | None = None,
+                transformer: Any = None, **options: Any) -> lark.Lark:
     """The LALR parser of *grammar* in *package*, from its shipped tables when they fit.
 
     *tables* names the tables file (default ``GRAMMAR.bin``), for a second parser of the
-    same grammar with other options.
+    same grammar with other options. With a *transformer* (a stateless
+    :class:`lark.Transformer`), the parser applies its callbacks while it parses and
+    returns their result: the same as transforming the tree, without building it (rule
+    callbacks only; an exception of a callback propagates as it is, not as a
+    :class:`lark.exceptions.VisitError`). The tables do not depend on it.
     """
     text = _grammar(package, grammar)
+    build = dict(options, transformer=transformer) if transformer is not None else options
     try:
         data = resources.files(package).joinpath(tables or grammar + ".bin").read_bytes()
     except OSError:
-        return _build(text, options)
+        return _build(text, build)
     header = _header(text, options)
     if not data.startswith(header):
-        return _build(text, options)
+        return _build(text, build)
     try:
-        return lark.Lark.load(io.BytesIO(data[len(header):]))
+        if transformer is None:
+            return lark.Lark.load(io.BytesIO(data[len(header):]))
+        # Lark.load(f) is this with no options; _load takes the callbacks as an option
+        return lark.Lark.__new__(lark.Lark)._load(io.BytesIO(data[len(header):]),
+                                                  transformer=transformer)
     except Exception:  # tables from another lark release: build them instead
-        return _build(text, options)
+        return _build(text, build)
 
 
 def write_tables(package: str, grammar: str, path: str | os.PathLike[str] | None = None, *,

@@ -584,5 +584,43 @@ def _fold(e: ast.Expr, var_types: Mapping[str, str]) -> ast.Expr:
         return ast.Binary(e.op, a, b, e.pos)
     new = tuple(_fold(k, var_types) for k in kids)
     if all(isinstance(k, ast.Literal) for k in new):
-        return ast.Literal(evaluate_constant(ast.rebuild(e, new)), e.pos)
+        return ast.Literal(_operator_value(e, new), e.pos)
     return ast.rebuild(e, new)
+
+
+#: the compiled operator of each (node, operator, operand types): see _operator_value
+_OPERATORS: dict[tuple, Compiled] = {}
+
+
+def _operator_value(e: ast.Expr, operands: tuple[ast.Literal, ...]) -> int | float | bool:
+    """The value of the operator of *e* (a unary, binary or call node) applied to the
+    literal *operands*.
+
+    The same compiled code as :func:`evaluate_constant` of the whole node, compiled once
+    per operator and operand types with the operands as (unbounded) variables and called
+    with their values, instead of once per node: a large model folds tens of thousands
+    of such nodes. An evaluation error is raised by :func:`evaluate_constant` itself, so
+    that its message shows the expression as written.
+    """
+    if isinstance(e, ast.Unary):
+        key: tuple = ("u", e.op)
+    elif isinstance(e, ast.Binary):
+        key = ("b", e.op)
+    elif isinstance(e, ast.Call):
+        key = ("c", e.name)
+    else:
+        return evaluate_constant(ast.rebuild(e, operands))
+    key += tuple(k.type for k in operands)
+    f = _OPERATORS.get(key)
+    if f is None:
+        names = [f"_{i}" for i in range(len(operands))]
+        template = ast.rebuild(e, tuple(ast.Ident(n, k.pos) for n, k in zip(names, operands)))
+        f = compile_expr(template, {n: i for i, n in enumerate(names)},
+                         [k.type for k in operands])
+        _OPERATORS[key] = f
+    with np.errstate(all="ignore"):
+        try:   # the operands as the Python scalars a literal compiles to
+            out = f.fn([k.value for k in operands])
+        except EvalError:
+            return evaluate_constant(ast.rebuild(e, operands))
+    return _python(out)

@@ -364,10 +364,18 @@ def parse_model(text: str, *, source: str = "<model>") -> ast.ModelFile:
         raise _located(exc, text, source) from None
 
 
+@lru_cache(maxsize=1)
+def _ast_parser() -> lark.Lark:
+    """The parser that builds the AST while it parses (:class:`_ToAst` inline)."""
+    return _lark.load_parser("ltlmdp.prism", GRAMMAR, transformer=_ToAst(), **_OPTIONS)
+
+
 def _parse(text: str, start: str, source: str, what: str):
     """The transformed parse of *text* from rule *start*; errors as :class:`PrismError`."""
     try:
-        return _ToAst().transform(_parser().parse(text, start=start))
+        return _ast_parser().parse(text, start=start)
+    except _Fail as exc:
+        raise _located(exc, text, source) from None
     except lark.exceptions.VisitError as exc:
         if isinstance(exc.orig_exc, _Fail):
             raise _located(exc.orig_exc, text, source) from None
