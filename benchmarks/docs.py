@@ -158,16 +158,38 @@ def _check_section(folder: Path) -> str | None:
             + describe_run(load_run_info(folder)) + "\n\n" + summary.summarize(rows))
 
 
-def _build_section(folder: Path) -> str | None:
-    from benchmarks import bench_build
-
+def _build_rows(folder: Path, jani: bool) -> list[dict] | None:
+    """The rows of ``build.json`` of the JANI set (*jani*) or of the others; None: none."""
     path = folder / "build.json"
     if not path.exists():
         return None
-    rows = json.loads(path.read_text())
+    rows = [r for r in json.loads(path.read_text()) if (r.get("group") == "jani") == jani]
+    return rows or None
+
+
+def _build_section(folder: Path) -> str | None:
+    from benchmarks import bench_build
+
+    rows = _build_rows(folder, jani=False)
+    if rows is None:
+        return None
     return ("## Building PRISM-language models\n\n"
             "`python -m benchmarks build`: `ltlmdp info FILE --json` (parse, check, build) "
             "against `stormpy.build_model` on the same file.\n\n"
+            + describe_run(load_run_info(folder)) + "\n\n" + bench_build.summarize(rows))
+
+
+def _build_jani_section(folder: Path) -> str | None:
+    from benchmarks import bench_build
+
+    rows = _build_rows(folder, jani=True)
+    if rows is None:
+        return None
+    return ("## Building JANI models\n\n"
+            "`python -m benchmarks build --set jani`: `ltlmdp info FILE.jani --json` (read, check, "
+            "build) against `stormpy.parse_jani_model` + `stormpy.build_model` on the same file, "
+            "every instance of `tests/data/qcomp-jani` (consensus and zeroconf are also rows of "
+            "the PRISM table above: the same models from their PRISM files).\n\n"
             + describe_run(load_run_info(folder)) + "\n\n" + bench_build.summarize(rows))
 
 
@@ -199,6 +221,7 @@ def _prism_tests_section(folder: Path) -> str | None:
 SECTIONS: dict[str, Callable[[Path], str | None]] = {
     "check": _check_section,
     "build": _build_section,
+    "build-jani": _build_jani_section,
     "props": _props_section,
     "prism-tests": _prism_tests_section,
 }
