@@ -332,6 +332,9 @@ def main(argv: list[str] | None = None) -> int:
     pr.add_argument("--only", default=None, help="only instances whose name contains this text")
     pr.add_argument("--timeout", type=float, default=900.0, help="time limit of each run in seconds")
     pr.add_argument("--no-storm", action="store_true", help="ltlmdp alone (values against the references)")
+    pr.add_argument("--set", default="all", choices=("all", "prism", "jani"),
+                    help="the PRISM files of the QComp families, their JANI files, or both "
+                         "(default: all)")
     pr.set_defaults(func=bench_props.run)
     ps = sub.add_parser("props-summary", help="the table of a props run from its props.json")
     ps.add_argument("dir", help="the --out folder of `python -m benchmarks props`")

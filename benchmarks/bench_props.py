@@ -166,6 +166,20 @@ def jani_instances(families=JANI_FAMILIES, max_states: int = 10**6, root: Path |
     return out
 
 
+def jani_prop_instances(max_states: int = MAX_STATES) -> list[PropInstance]:
+    """Every (JANI instance, probabilistic-reachability property with an exact reference) of
+    :data:`QCOMP_JANI` with at most *max_states* states; the model is its own property file."""
+    out = []
+    for inst in jani_instances(max_states=max_states):
+        index = json.loads((inst.model.parent / "index.json").read_text(), parse_int=_big_int)
+        reach = {p["name"] for p in index["properties"] if p.get("type") == "prob-reach"}
+        for prop, ref in inst.results:
+            if prop in reach:
+                out.append(PropInstance(f"{inst.family} (jani)", inst.model, inst.model,
+                                        inst.constants, prop, ref, inst.states))
+    return out
+
+
 def matches(value, reference: bool | Fraction) -> bool:
     """*value* (as a tool reports it) equals *reference* (exactly for a Boolean, within
     :data:`TOLERANCE` for a probability)."""
@@ -286,9 +300,12 @@ def run(args: argparse.Namespace) -> int:
 
     save_run_info(out_dir)
     limit = QUICK_STATES if args.quick else MAX_STATES
-    chosen = [i for i in qcomp_instances(max_states=limit)
-              + qcomp_instances(DTMC_FAMILIES, limit, QCOMP_DTMC)
-              if not args.only or args.only in i.name]
+    which = getattr(args, "set", "all")
+    pool = [] if which == "jani" else (qcomp_instances(max_states=limit)
+                                       + qcomp_instances(DTMC_FAMILIES, limit, QCOMP_DTMC))
+    if which != "prism":
+        pool += jani_prop_instances(limit)
+    chosen = [i for i in pool if not args.only or args.only in i.name]
     rounds = args.rounds or (1 if args.quick else 2)
     rows: list[dict] = []
     t_start = time.perf_counter()

@@ -1,6 +1,8 @@
-"""Check properties of a PRISM-language model with Storm through stormpy, in its own process.
+"""Check properties of a PRISM-language or JANI model with Storm through stormpy, in its own process.
 
 Usage: ``python -m benchmarks.storm_props_runner MODEL PROPS [N=6,K=2] [--property NAME,...]``
+
+For a ``.jani`` MODEL the properties are the file's own (PROPS is the same file).
 
 Parses the model and the property file, instantiates the constants, builds the model
 for the properties (``stormpy.build_model(program, properties)``: Storm then stops
@@ -28,13 +30,19 @@ def main(argv: list[str] | None = None) -> int:
     import stormpy
 
     t0 = time.perf_counter()
-    prog = stormpy.parse_prism_program(args.model)
-    with open(args.props, encoding="utf-8") as fh:
-        text = fh.read()
     names = set(args.property.split(",")) if args.property else None
-    props = stormpy.parse_properties(text, prog, property_filter=names)
-    if args.constants:
-        prog, props = stormpy.instantiate_constants(prog, args.constants, props)
+    if args.model.lower().endswith(".jani"):
+        from benchmarks.storm_build_runner import jani_model
+
+        prog, props = jani_model(args.model, args.constants)
+        props = [p for p in props if names is None or p.get_name() in names]
+    else:
+        prog = stormpy.parse_prism_program(args.model)
+        with open(args.props, encoding="utf-8") as fh:
+            text = fh.read()
+        props = stormpy.parse_properties(text, prog, property_filter=names)
+        if args.constants:
+            prog, props = stormpy.instantiate_constants(prog, args.constants, props)
     model = stormpy.build_model(prog, props)
     t1 = time.perf_counter()
     values = {}
