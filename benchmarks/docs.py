@@ -193,17 +193,40 @@ def _build_jani_section(folder: Path) -> str | None:
             + describe_run(load_run_info(folder)) + "\n\n" + bench_build.summarize(rows))
 
 
-def _props_section(folder: Path) -> str | None:
-    from benchmarks import bench_props
-
+def _props_rows(folder: Path, jani: bool) -> list[dict] | None:
+    """The rows of ``props.json`` of JANI files (*jani*) or of the others; None: none."""
     path = folder / "props.json"
     if not path.exists():
         return None
-    rows = json.loads(path.read_text())
+    rows = [r for r in json.loads(path.read_text())
+            if str(r.get("model", "")).endswith(".jani") == jani]
+    return rows or None
+
+
+def _props_section(folder: Path) -> str | None:
+    from benchmarks import bench_props
+
+    rows = _props_rows(folder, jani=False)
+    if rows is None:
+        return None
     return ("## PRISM properties on QComp models\n\n"
             "`python -m benchmarks props`: `ltlmdp check MODEL --props FILE --property NAME` "
             "against the exact reference of `index.json` and against Storm (parse, build with "
             "the property, check).\n\n"
+            + describe_run(load_run_info(folder)) + "\n\n" + bench_props.summarize(rows))
+
+
+def _props_jani_section(folder: Path) -> str | None:
+    from benchmarks import bench_props
+
+    rows = _props_rows(folder, jani=True)
+    if rows is None:
+        return None
+    return ("## JANI properties on QComp models\n\n"
+            "`python -m benchmarks props --set jani`: `ltlmdp check MODEL.jani --props MODEL.jani "
+            "--property NAME` (the file's own properties) against the exact reference of "
+            "`index.json` and against Storm (`stormpy.parse_jani_model`, build with the property, "
+            "check); every probabilistic-reachability result of `tests/data/qcomp-jani`.\n\n"
             + describe_run(load_run_info(folder)) + "\n\n" + bench_props.summarize(rows))
 
 
@@ -223,6 +246,7 @@ SECTIONS: dict[str, Callable[[Path], str | None]] = {
     "build": _build_section,
     "build-jani": _build_jani_section,
     "props": _props_section,
+    "props-jani": _props_jani_section,
     "prism-tests": _prism_tests_section,
 }
 

@@ -879,6 +879,11 @@ def _jani_cases() -> None:
     case("jani-undefined-constant", ["info", "m.jani"],
          {"m.jani": _jani_with(["constants", 0, "value"], _DELETE)},
          expect="ltlmdp: m.jani: undefined constant N (give its value with --const N=...)")
+    case("jani-const-defined", ["info", "m.jani", "--const", "N=2"], {"m.jani": text},
+         expect="ltlmdp: m.jani: --const N: the model already defines 'N' (at constants[0].value)")
+    case("jani-const-unknown", ["info", "m.jani", "--const", "M=2"], {"m.jani": text})
+    case("jani-const-type", ["info", "m.jani", "--const", "N=true"],
+         {"m.jani": _jani_with(["constants", 0, "value"], _DELETE)})
     case("jani-props-unknown-name", ["check", "m.jani", "--props", "m.jani", "--property", "q"],
          {"m.jani": text})
 

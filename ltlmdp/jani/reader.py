@@ -288,6 +288,9 @@ class _Reader:
             scope[n] = n
             self.const_types[n] = typ
             decls.append((n, typ, c, at))
+        for n, typ, c, at in decls:
+            if n in self.given and "value" in c:
+                raise self.fail(f"--const {n}: the model already defines {n!r} (at {at}.value)", "")
         out = []
         for n, typ, c, at in decls:
             val = self.expr(c["value"], f"{at}.value", scope) if "value" in c else None
