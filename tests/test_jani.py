@@ -489,3 +489,69 @@ def test_random_jani_models_build_as_storm(tmp_path, seed):
         json.dumps(doc)
     for lab in storm.labeling.get_labels():
         assert int(ours.labels[lab].sum()) == storm.labeling.get_states(lab).get_number_of_set_bits(), lab
+
+
+# ------------------------------------------------------- property translation
+def _props_doc(*exprs):
+    return {"constants": [{"name": "K", "type": "int", "value": 3}],
+            "variables": [{"name": "x", "type": "int"},
+                          {"name": "goal", "type": "bool", "transient": True},
+                          {"name": "r", "type": "real", "transient": True}],
+            "properties": [{"name": f"p{i}", "expression": e} for i, e in enumerate(exprs)]}
+
+
+def _texts(*exprs):
+    from ltlmdp.jani.properties import properties_of
+
+    return [p.text for p in properties_of(_props_doc(*exprs), source="m.jani").properties]
+
+
+def test_properties_translate_to_prism_properties():
+    init = {"op": "initial"}
+    got = _texts(
+        {"op": "filter", "fun": "values", "states": init, "values": {
+            "op": "Pmax", "exp": {"op": "U", "left": True, "right": "goal", "step-bounds": {"upper": "K"}}}},
+        {"op": "≥", "left": {"op": "Pmin", "exp": {"op": "F", "exp": "goal"}}, "right": 0.5},
+        {"op": "<", "left": 0.25, "right": {"op": "Pmax", "exp": {"op": "G", "exp": {
+            "op": "¬", "exp": "goal"}}}},
+        {"op": "filter", "fun": "∀", "states": {"op": "deadlock"}, "values": {
+            "op": "≤", "left": "x", "right": 2}},
+        {"op": "filter", "fun": "max", "states": init, "values": {
+            "op": "Pmax", "exp": {"op": "U", "left": {"op": "<", "left": "x", "right": 2},
+                                  "right": "goal", "step-bounds": {"lower": 1, "upper": 4}}}},
+    )
+    assert got == ['Pmax=? [ true U<=K "goal" ]', 'P>=0.5 [ F "goal" ]', 'P>0.25 [ G !"goal" ]',
+                   'filter(forall, x <= 2, "deadlock")',
+                   'filter(max, Pmax=? [ x < 2 U[1,4] "goal" ], "init")']
+
+
+def test_unsupported_property_kinds_are_named():
+    from ltlmdp.jani.properties import properties_of
+
+    init = {"op": "initial"}
+    pf = properties_of(_props_doc(
+        {"op": "filter", "fun": "values", "states": init, "values": {
+            "op": "Emin", "exp": "r", "accumulate": ["steps"], "reach": "goal"}},
+        {"op": "filter", "fun": "values", "states": init, "values": {
+            "op": "Pmax", "exp": {"op": "U", "left": True, "right": "goal",
+                                  "time-bounds": {"upper": 2}}}},
+        {"op": "filter", "fun": "values", "states": init, "values": {
+            "op": "Pmax", "exp": {"op": "U", "left": True, "right": "goal", "reward-bounds": [
+                {"exp": "r", "accumulate": ["steps"], "bounds": {"upper": 3}}]}}},
+        {"op": "filter", "fun": "values", "states": init, "values": {"op": "Smax", "exp": "goal"}},
+    ), source="m.jani")
+    whats = [p.expr.what for p in pf.properties]
+    assert whats == ["rewards (R)", "time-bounded operators (time-bounds)",
+                     "reward-bounded operators (reward-bounds)", "steady-state probabilities (S)"]
+    assert pf.properties[0].text.startswith('R{"r"}min=? [ F "goal" ]')
+
+
+def test_a_property_naming_an_unknown_identifier_is_an_error():
+    from ltlmdp.jani.properties import properties_of
+
+    with pytest.raises(JaniError, match=r"properties\[0\]\.expression\.values\.exp\.right: unknown "
+                                        r"identifier 'gaol'; did you mean 'goal'\?"):
+        properties_of(_props_doc({"op": "filter", "fun": "values", "states": {"op": "initial"},
+                                  "values": {"op": "Pmax", "exp": {"op": "U", "left": True,
+                                                                   "right": "gaol"}}}),
+                      source="m.jani")
