@@ -21,7 +21,7 @@ import numpy as np
 from ltlmdp.errors import JaniError
 from ltlmdp.jani.reader import JaniProgram
 from ltlmdp.prism import ast
-from ltlmdp.prism.generator import PrismGenerator, _Cmd
+from ltlmdp.prism.generator import PrismGenerator, _Cmd, _GuardTables, _split_guard
 
 __all__ = ["JaniGenerator"]
 
@@ -41,6 +41,19 @@ class JaniGenerator(PrismGenerator):
         self._edge_of = [first.setdefault((id(c.source.guard), id(c.source.updates)), c.index)
                          for c in self.cmds]
         self._enabled_edges: dict[int, object] = {}
+        distinct = sorted(set(self._edge_of))
+        if len(distinct) < len(self.cmds):     # the guard tables over the distinct edges
+            enc = self.encoding
+            atoms, never = [], []
+            for ci in distinct:
+                cmd = self.cmds[ci]
+                atoms.append([] if cmd.never else _split_guard(
+                    cmd.source.guard, self.var_index,
+                    lambda var: int(enc.high[var] - enc.low[var]) < _GuardTables.MAX_RANGE)[0])
+                never.append(cmd.never)
+            at = {ci: k for k, ci in enumerate(distinct)}
+            self.tables = _SharedTables(_GuardTables(enc, atoms, never),
+                                        [at[e] for e in self._edge_of])
 
     def _blocks(self, batch, keys, v):
         self._enabled_edges = {}
@@ -71,3 +84,15 @@ class JaniGenerator(PrismGenerator):
         if act is not None and act.startswith("#"):      # one silent edge (command index)
             return action == self.cmds[int(act[1:])].name_id
         return super()._matches(act, action, n_actions)
+
+
+class _SharedTables:
+    """The guard tables of the distinct edges, handed out per command (an edge's copies for
+    several synchronisation vectors share its column)."""
+
+    def __init__(self, tables: _GuardTables, column: list[int]) -> None:
+        self.tables, self.column = tables, column
+
+    def enabled(self, batch) -> list[np.ndarray | None]:
+        out = self.tables.enabled(batch)
+        return [out[k] for k in self.column]
