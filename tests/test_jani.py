@@ -555,3 +555,28 @@ def test_a_property_naming_an_unknown_identifier_is_an_error():
                                   "values": {"op": "Pmax", "exp": {"op": "U", "left": True,
                                                                    "right": "gaol"}}}),
                       source="m.jani")
+
+
+def test_action_rewards_on_synchronising_edges():
+    # one edge per action and automaton: its reward is the choice's; two edges of the action
+    # in one automaton with a reward: refused (they could not be told apart by the action)
+    def doc(two: bool):
+        a_edges = [_edge({"op": "<", "left": "x", "right": 2}, [{"location": "l", "assignments": [
+            {"ref": "x", "value": {"op": "+", "left": "x", "right": 1}}, {"ref": "r", "value": 3}]}], "a")]
+        if two:
+            a_edges.append(_edge({"op": "<", "left": "x", "right": 1}, [{"location": "l", "assignments": [
+                {"ref": "x", "value": 2}]}], "a"))
+        a = {"name": "A", "locations": [{"name": "l"}], "initial-locations": ["l"], "edges": a_edges}
+        b = {"name": "B", "locations": [{"name": "l"}], "initial-locations": ["l"], "edges": [
+            _edge(True, [{"location": "l", "assignments": [{"ref": "r2", "value": 1}]}], "a")]}
+        return _model([a, b], [_int("x", 0, 2), {"name": "r", "type": "real", "transient": True,
+                                                 "initial-value": 0},
+                               {"name": "r2", "type": "real", "transient": True, "initial-value": 0}],
+                      actions=["a"], syncs=[{"synchronise": ["a", "a"], "result": "a"}])
+
+    m = _build(doc(False))
+    assert m.action_rewards["r"].tolist() == [3.0, 3.0, 0.0]     # the last: the deadlock's loop
+    assert m.action_rewards["r2"].tolist() == [1.0, 1.0, 0.0]
+    with pytest.raises(JaniError, match=r"automata\[0\]\.edges\[0\]: an edge with the synchronised "
+                                        r"action 'a' assigns a transient numeric variable \(r\)"):
+        _build(doc(True))

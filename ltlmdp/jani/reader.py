@@ -477,8 +477,6 @@ class _Reader:
                 if an2 == an:
                     s[n] = full
             scopes[an] = s
-        all_types = dict(var_types)
-        all_types.update({t.name: t.type for t in transients.values()})
         # transient values of locations: name -> list of (location guard, value)
         tv_items: dict[str, list[tuple[ast.Expr, ast.Expr, str]]] = {}
         for ai, an, a, lnames, _, loc_var in autos:
@@ -500,13 +498,11 @@ class _Reader:
                     g = ast.Literal(True) if loc_var is None else ast.Binary(
                         "=", ast.Ident(variables[loc_var].name), ast.Literal(li))
                     tv_items.setdefault(full, []).append((g, val, tat))
-        owners: dict[str, str] = {}
         for full, items in tv_items.items():
             ats = {it[2].split(".locations")[0] for it in items}
             if len(ats) > 1:
                 raise self.fail(f"transient variable {full!r} gets values in the locations of "
                                 "more than one automaton (not supported)", sorted(ats)[1])
-            owners[full] = next(iter(ats))
         # a transient's value in a state, in terms of the state variables
         tvalue: dict[str, ast.Expr] = {}
 
@@ -565,6 +561,16 @@ class _Reader:
             results.append(shown)
             for mi, act in parts:
                 alphabets[mi].add(name)
+                mine = [e for e in edges_of[mi] if e[0] == act]
+                rewarded = [e for e in mine if e[2]]
+                if rewarded and len(mine) > 1:
+                    # a choice's action reward is found by its action and the state: two edges
+                    # of one automaton with the action could not be told apart
+                    raise self.error(f"an edge with the synchronised action {act!r} assigns a "
+                                     f"transient numeric variable ({', '.join(rewarded[0][2])}), "
+                                     f"and its automaton has {len(mine)} edges with that action "
+                                     "(not supported: action rewards on synchronising edges need "
+                                     "one edge per action and automaton)", rewarded[0][1].pos)
                 for e_act, cmd, rew in edges_of[mi]:
                     if e_act != act:
                         continue
