@@ -158,76 +158,74 @@ def _check_section(folder: Path) -> str | None:
             + describe_run(load_run_info(folder)) + "\n\n" + summary.summarize(rows))
 
 
-def _build_rows(folder: Path, jani: bool) -> list[dict] | None:
-    """The rows of ``build.json`` of the JANI set (*jani*) or of the others; None: none."""
-    path = folder / "build.json"
+def _rows(folder: Path, name: str, keep: Callable[[dict], bool]) -> list[dict] | None:
+    """The rows of *folder*/*name* (a harness's JSON) that *keep* selects; None: none."""
+    path = folder / name
     if not path.exists():
         return None
-    rows = [r for r in json.loads(path.read_text()) if (r.get("group") == "jani") == jani]
+    rows = [r for r in json.loads(path.read_text()) if keep(r)]
     return rows or None
+
+
+def _section(heading: str, intro: str, folder: Path, rows: list[dict] | None,
+             summarize: Callable[[list[dict]], str]) -> str | None:
+    if rows is None:
+        return None
+    return (f"## {heading}\n\n{intro}\n\n" + describe_run(load_run_info(folder)) + "\n\n"
+            + summarize(rows))
+
+
+def _jani_build_row(r: dict) -> bool:
+    return r.get("group") == "jani"
+
+
+def _jani_props_row(r: dict) -> bool:
+    return str(r.get("model", "")).endswith(".jani")
 
 
 def _build_section(folder: Path) -> str | None:
     from benchmarks import bench_build
 
-    rows = _build_rows(folder, jani=False)
-    if rows is None:
-        return None
-    return ("## Building PRISM-language models\n\n"
-            "`python -m benchmarks build`: `ltlmdp info FILE --json` (parse, check, build) "
-            "against `stormpy.build_model` on the same file.\n\n"
-            + describe_run(load_run_info(folder)) + "\n\n" + bench_build.summarize(rows))
+    return _section(
+        "Building PRISM-language models",
+        "`python -m benchmarks build`: `ltlmdp info FILE --json` (parse, check, build) against "
+        "`stormpy.build_model` on the same file.",
+        folder, _rows(folder, "build.json", lambda r: not _jani_build_row(r)), bench_build.summarize)
 
 
 def _build_jani_section(folder: Path) -> str | None:
     from benchmarks import bench_build
 
-    rows = _build_rows(folder, jani=True)
-    if rows is None:
-        return None
-    return ("## Building JANI models\n\n"
-            "`python -m benchmarks build --set jani`: `ltlmdp info FILE.jani --json` (read, check, "
-            "build) against `stormpy.parse_jani_model` + `stormpy.build_model` on the same file, "
-            "every instance of `tests/data/qcomp-jani` (consensus and zeroconf are also rows of "
-            "the PRISM table above: the same models from their PRISM files).\n\n"
-            + describe_run(load_run_info(folder)) + "\n\n" + bench_build.summarize(rows))
-
-
-def _props_rows(folder: Path, jani: bool) -> list[dict] | None:
-    """The rows of ``props.json`` of JANI files (*jani*) or of the others; None: none."""
-    path = folder / "props.json"
-    if not path.exists():
-        return None
-    rows = [r for r in json.loads(path.read_text())
-            if str(r.get("model", "")).endswith(".jani") == jani]
-    return rows or None
+    return _section(
+        "Building JANI models",
+        "`python -m benchmarks build --set jani`: `ltlmdp info FILE.jani --json` (read, check, "
+        "build) against `stormpy.parse_jani_model` + `stormpy.build_model` on the same file, "
+        "every instance of `tests/data/qcomp-jani` (consensus and zeroconf are also rows of the "
+        "PRISM table above: the same models from their PRISM files).",
+        folder, _rows(folder, "build.json", _jani_build_row), bench_build.summarize)
 
 
 def _props_section(folder: Path) -> str | None:
     from benchmarks import bench_props
 
-    rows = _props_rows(folder, jani=False)
-    if rows is None:
-        return None
-    return ("## PRISM properties on QComp models\n\n"
-            "`python -m benchmarks props`: `ltlmdp check MODEL --props FILE --property NAME` "
-            "against the exact reference of `index.json` and against Storm (parse, build with "
-            "the property, check).\n\n"
-            + describe_run(load_run_info(folder)) + "\n\n" + bench_props.summarize(rows))
+    return _section(
+        "PRISM properties on QComp models",
+        "`python -m benchmarks props`: `ltlmdp check MODEL --props FILE --property NAME` against "
+        "the exact reference of `index.json` and against Storm (parse, build with the property, "
+        "check).",
+        folder, _rows(folder, "props.json", lambda r: not _jani_props_row(r)), bench_props.summarize)
 
 
 def _props_jani_section(folder: Path) -> str | None:
     from benchmarks import bench_props
 
-    rows = _props_rows(folder, jani=True)
-    if rows is None:
-        return None
-    return ("## JANI properties on QComp models\n\n"
-            "`python -m benchmarks props --set jani`: `ltlmdp check MODEL.jani --props MODEL.jani "
-            "--property NAME` (the file's own properties) against the exact reference of "
-            "`index.json` and against Storm (`stormpy.parse_jani_model`, build with the property, "
-            "check); every probabilistic-reachability result of `tests/data/qcomp-jani`.\n\n"
-            + describe_run(load_run_info(folder)) + "\n\n" + bench_props.summarize(rows))
+    return _section(
+        "JANI properties on QComp models",
+        "`python -m benchmarks props --set jani`: `ltlmdp check MODEL.jani --props MODEL.jani "
+        "--property NAME` (the file's own properties) against the exact reference of "
+        "`index.json` and against Storm (`stormpy.parse_jani_model`, build with the property, "
+        "check); every probabilistic-reachability result of `tests/data/qcomp-jani`.",
+        folder, _rows(folder, "props.json", _jani_props_row), bench_props.summarize)
 
 
 def _prism_tests_section(folder: Path) -> str | None:
