@@ -558,8 +558,8 @@ def test_a_property_naming_an_unknown_identifier_is_an_error():
 
 
 def test_action_rewards_on_synchronising_edges():
-    # one edge per action and automaton: its reward is the choice's; two edges of the action
-    # in one automaton with a reward: refused (they could not be told apart by the action)
+    # the edge of each automaton gives the choice's reward (their sum); two edges of the action
+    # in one automaton with different rewards: refused (the action cannot tell them apart)
     def doc(two: bool):
         a_edges = [_edge({"op": "<", "left": "x", "right": 2}, [{"location": "l", "assignments": [
             {"ref": "x", "value": {"op": "+", "left": "x", "right": 1}}, {"ref": "r", "value": 3}]}], "a")]
@@ -577,6 +577,23 @@ def test_action_rewards_on_synchronising_edges():
     m = _build(doc(False))
     assert m.action_rewards["r"].tolist() == [3.0, 3.0, 0.0]     # the last: the deadlock's loop
     assert m.action_rewards["r2"].tolist() == [1.0, 1.0, 0.0]
-    with pytest.raises(JaniError, match=r"automata\[0\]\.edges\[0\]: an edge with the synchronised "
-                                        r"action 'a' assigns a transient numeric variable \(r\)"):
+    with pytest.raises(JaniError, match=r"automata\[0\]\.edges\[1\]: the edges of automaton 'A' "
+                                        r"with the synchronised action 'a' assign different action "
+                                        r"rewards \(transient numeric variables r;"):
         _build(doc(True))
+
+
+def test_convert_keeps_action_rewards_of_synchronised_actions(tmp_path):
+    """example:robot.nm: two commands per action with action rewards; written as JANI, each
+    choice gets its reward once (not once per edge whose guard holds)."""
+    from ltlmdp.io import example_path
+    from ltlmdp.jani.writer import write_jani
+    from ltlmdp.prism import load_program
+
+    src = example_path("robot.nm")
+    ours = read_prism(src, {"N": "8"})
+    write_jani(load_program(src, {"N": "8"}), tmp_path / "r.jani")
+    back = read_jani(tmp_path / "r.jani")
+    assert set(ours.action_rewards) == set(back.action_rewards) == {"moves"}
+    assert np.array_equal(ours.action_rewards["moves"], back.action_rewards["moves"])
+    assert ours.action_rewards["moves"].max() == 1.0

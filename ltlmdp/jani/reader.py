@@ -562,22 +562,22 @@ class _Reader:
             for mi, act in parts:
                 alphabets[mi].add(name)
                 mine = [e for e in edges_of[mi] if e[0] == act]
-                rewarded = [e for e in mine if e[2]]
-                if rewarded and len(mine) > 1:
-                    # a choice's action reward is found by its action and the state: two edges
-                    # of one automaton with the action could not be told apart
-                    raise self.error(f"an edge with the synchronised action {act!r} assigns a "
-                                     f"transient numeric variable ({', '.join(rewarded[0][2])}), "
-                                     f"and its automaton has {len(mine)} edges with that action "
-                                     "(not supported: action rewards on synchronising edges need "
-                                     "one edge per action and automaton)", rewarded[0][1].pos)
-                for e_act, cmd, rew in edges_of[mi]:
-                    if e_act != act:
-                        continue
+                # a choice's action reward is found by its action and state: the automaton's
+                # edges with the action must all give the same rewards (then one item does)
+                differ = next((e for e in mine if e[2] != mine[0][2]), None)
+                if differ is not None:
+                    raise self.error(
+                        f"the edges of automaton {autos[mi][1]!r} with the synchronised action "
+                        f"{act!r} assign different action rewards (transient numeric variables "
+                        f"{', '.join(sorted(set(differ[2]) | set(mine[0][2])))}; not supported: "
+                        "the edges of one automaton with a synchronised action must give the same "
+                        "rewards)", differ[1].pos)
+                for r, val in mine[0][2].items():
+                    rewards_steps.setdefault(r, []).append((name, ast.Literal(True), val,
+                                                            mine[0][1].pos))
+                for e_act, cmd, rew in mine:
                     commands.append(CheckedCommand(mi, name, cmd.guard, cmd.updates, cmd.pos))
                     edge_names.append(name)
-                    for r, val in rew.items():
-                        rewards_steps.setdefault(r, []).append((name, cmd.guard, val, cmd.pos))
         # labels and rewards from the transient variables
         labels = {n: t.value for n, t in transients.items() if t.type == "bool"}
         rewards = []
@@ -702,7 +702,7 @@ class _Reader:
             if not dests:
                 raise self.fail("no destinations (expected at least one)", f"{at}.destinations")
             ups = []
-            rew: dict[str, ast.Expr] = {}
+            per_dest: dict[str, list[tuple[int, ast.Expr, ast.Expr]]] = {}
             edge_tr: dict[str, ast.Expr] = {}
             for k, s in enumerate(self.get(e, "assignments", at, list, "a list of assignments", [])):
                 sat = f"{at}.assignments[{k}]"
@@ -732,10 +732,18 @@ class _Reader:
                                      f"the value of {n!r}", var_types)
                     if transients[n].type == "bool":
                         continue
-                    term = ast.Binary("*", prob, r, dpos)
-                    rew[n] = term if n not in rew else ast.Binary("+", rew[n], term, dpos)
+                    per_dest.setdefault(n, []).append((di, prob, r))
                 ups.append(CheckedUpdate(prob, tuple(assigns), dpos))
-            rew = {n: fold(v, var_types) for n, v in rew.items()}
+            rew: dict[str, ast.Expr] = {}
+            for n, items in per_dest.items():     # the expected value over the destinations
+                if len(items) == len(dests) and all(r == items[0][2] for _, _, r in items):
+                    rew[n] = items[0][2]          # the same value on every destination
+                    continue
+                e = None
+                for _, prob, r in items:
+                    term = ast.Binary("*", prob, r, r.pos)
+                    e = term if e is None else ast.Binary("+", e, term, r.pos)
+                rew[n] = fold(e, var_types)
             out.append((act, CheckedCommand(mi, act, guard, tuple(ups), epos), rew))
         return out
 
