@@ -581,10 +581,36 @@ def _solve_maybe(mdp: MDP, maybe: np.ndarray, X: np.ndarray, policy: np.ndarray,
     by component layer (*comps*: the maybe states' strongly connected components, from
     :func:`~checker.graph.sccs_within`), or as one group (*comps* None: ``"interval"``);
     returns the value-iteration and policy-iteration steps and the method used."""
+    if comps is None:
+        return (*_components(mdp, np.flatnonzero(maybe), X, policy, minimize), "interval")
+    return _run_layers(mdp, _layers(mdp, maybe, comps, minimize), X, policy, minimize)
+
+
+class _Layer(NamedTuple):
+    """One layer of :func:`_layers`: the components of one state (their states ``one``, the
+    rows of their choices without self-loops ``w`` with the probability ``leave`` of leaving,
+    their global choice rows ``ch``, ``starts``/``grp`` of each state's rows and the
+    per-state reduction ``best``) and the states of the larger components (``members``)."""
+
+    one: np.ndarray
+    w: sp.csr_array | None
+    leave: np.ndarray
+    ch: np.ndarray
+    starts: np.ndarray
+    grp: np.ndarray
+    best: SegmentReduce | None
+    members: np.ndarray
+
+
+def _layers(mdp: MDP, maybe: np.ndarray, comps: tuple[int, np.ndarray], minimize: bool
+            ) -> list[_Layer]:
+    """The maybe states' components in layers of a topological order of the component
+    graph (Kahn's algorithm, vectorised: a layer is every component whose successors are
+    all in earlier layers). Depends only on the model and *maybe*: a caller solving the
+    same states for many right-hand sides (the levels of a reward bound) builds it once
+    (for the optimum it is made for: *minimize*)."""
     ms = np.flatnonzero(maybe)
     k = len(ms)
-    if comps is None:
-        return (*_components(mdp, ms, X, policy, minimize), "interval")
     n_scc, comp = comps
     size = np.bincount(comp, minlength=n_scc)
     local = np.full(mdp.n_states, -1, dtype=np.int64)
@@ -606,17 +632,13 @@ def _solve_maybe(mdp: MDP, maybe: np.ndarray, X: np.ndarray, policy: np.ndarray,
     comp_start = np.concatenate([[0], np.cumsum(size)])
     ready = np.flatnonzero(pending == 0)
     done = 0
-    sweeps = iterations = 0
+    layers = []
     while len(ready):
         small = ready[size[ready] == 1]
         big = ready[size[ready] > 1]
         one = by_comp[comp_start[small]]
-        if len(one):
-            _single_states(mdp, ms[one], X, policy, minimize)
         members = by_comp[concat_ranges(comp_start[big], size[big])]
-        if len(members):
-            sw, pi = _components(mdp, ms[members], X, policy, minimize)
-            sweeps, iterations = sweeps + sw, iterations + pi
+        layers.append(_single_layer(mdp, ms[one], ms[members], minimize))
         batch = np.concatenate([one, members])
         done += len(ready)
         # components that now have every successor solved (only the edges into this layer)
@@ -631,6 +653,47 @@ def _solve_maybe(mdp: MDP, maybe: np.ndarray, X: np.ndarray, policy: np.ndarray,
     if done != n_scc:
         raise InconsistencyError(f"the component graph of the maybe states is not acyclic "
                                  f"({done} of {n_scc} components solved)")
+    return layers
+
+
+def _single_layer(mdp: MDP, states: np.ndarray, members: np.ndarray, minimize: bool) -> _Layer:
+    """The :class:`_Layer` of the single-state components *states* and the larger
+    components' states *members*."""
+    rs = mdp.row_starts
+    n_ch = rs[states + 1] - rs[states]
+    ch = concat_ranges(rs[states], n_ch)
+    owner = np.repeat(states, n_ch)
+    t_len = mdp.indptr[ch + 1] - mdp.indptr[ch]
+    tr = concat_ranges(mdp.indptr[ch], t_len)
+    t_choice = np.repeat(np.arange(len(ch)), t_len)
+    succ, prob = mdp.succ[tr], mdp.prob[tr]
+    self_loop = succ == owner[t_choice]
+    stay = np.bincount(t_choice, weights=np.where(self_loop, prob, 0.0), minlength=len(ch))
+    leave = np.where(stay < 1.0, 1.0 - stay, np.inf)       # a pure self-loop contributes 0
+    w = sp.csr_array((np.where(self_loop, 0.0, prob), succ,
+                      np.concatenate([[0], np.cumsum(t_len)])), shape=(len(ch), mdp.n_states))
+    starts, grp = _groups(n_ch)
+    if not len(states):
+        return _Layer(states, None, leave, ch, starts, grp, None, members)
+    return _Layer(states, w, leave, ch, starts, grp, SegmentReduce(n_ch, minimize=minimize),
+                  members)
+
+
+def _run_layers(mdp: MDP, layers: list[_Layer], X: np.ndarray, policy: np.ndarray,
+                minimize: bool, *, choose: bool = True) -> tuple[int, int, str]:
+    """Fill *X* and *policy* on the states of *layers* (:func:`_layers`), layer by layer;
+    returns the value-iteration and policy-iteration steps and ``"topological"``.
+
+    Without *choose* the single states' choices are not written into *policy*. *X* may
+    have one column (the value alone) when no layer has a larger component (their
+    solver needs the three)."""
+    sweeps = iterations = 0
+    for layer in layers:
+        if layer.w is not None:
+            _single_states(layer, X, policy, choose)
+        if len(layer.members):
+            sw, pi = _components(mdp, layer.members, X, policy, minimize)
+            sweeps, iterations = sweeps + sw, iterations + pi
     return sweeps, iterations, "topological"
 
 
@@ -649,29 +712,19 @@ def _whole(mdp: MDP, p0: np.ndarray, p1: np.ndarray
     return _policy_method(mdp, p1, p0, p1, minimize=False, want_policy=False)
 
 
-def _single_states(mdp: MDP, states: np.ndarray, X: np.ndarray, policy: np.ndarray,
-                   minimize: bool) -> None:
+def _single_states(layer: _Layer, X: np.ndarray, policy: np.ndarray, choose: bool = True
+                   ) -> None:
     """Closed form for components of one state: ``max_c (P_c x_out) / (1 - P_c(self))``
-    (``min_c`` when minimising), for the value and both bounds."""
-    rs = mdp.row_starts
-    n_ch = rs[states + 1] - rs[states]
-    ch = concat_ranges(rs[states], n_ch)
-    owner = np.repeat(states, n_ch)
-    t_len = mdp.indptr[ch + 1] - mdp.indptr[ch]
-    tr = concat_ranges(mdp.indptr[ch], t_len)
-    t_choice = np.repeat(np.arange(len(ch)), t_len)
-    succ, prob = mdp.succ[tr], mdp.prob[tr]
-    self_loop = succ == owner[t_choice]
-    stay = np.bincount(t_choice, weights=np.where(self_loop, prob, 0.0), minlength=len(ch))
-    leave = np.where(stay < 1.0, 1.0 - stay, np.inf)       # a pure self-loop contributes 0
-    w = np.where(self_loop, 0.0, prob)
-    starts, grp = _groups(n_ch)
-    for col in range(3):
-        out = np.bincount(t_choice, weights=w * X[succ, col], minlength=len(ch))
-        best, first = _group_best(out / leave, starts, grp, minimize)
-        X[states, col] = np.clip(best, 0.0, 1.0)
-        if col == 0:
-            policy[states] = ch[first]
+    (``min_c`` when the layer was made for the minimum), for each column of *X* (value and both bounds); the
+    first optimal choice of the value into *policy* with *choose*."""
+    out = layer.w @ X          # (one product for every column; reduced column by column:
+    for col in range(X.shape[1]):   # the segment reduction is 5 times faster on 1-d arrays)
+        q = out[:, col] / layer.leave
+        best = layer.best(q)
+        X[layer.one, col] = np.clip(best, 0.0, 1.0)
+        if col == 0 and choose:
+            at_best = np.flatnonzero(q == best[layer.grp])
+            policy[layer.one] = layer.ch[at_best[np.searchsorted(at_best, layer.starts)]]
 
 
 def _components(mdp: MDP, states: np.ndarray, X: np.ndarray, policy: np.ndarray,
