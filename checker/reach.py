@@ -586,20 +586,45 @@ def _solve_maybe(mdp: MDP, maybe: np.ndarray, X: np.ndarray, policy: np.ndarray,
     return _run_layers(mdp, _layers(mdp, maybe, comps, minimize), X, policy, minimize)
 
 
-class _Layer(NamedTuple):
-    """One layer of :func:`_layers`: the components of one state (their states ``one``, the
-    rows of their choices without self-loops ``w`` with the probability ``leave`` of leaving,
-    their global choice rows ``ch``, ``starts``/``grp`` of each state's rows and the
-    per-state reduction ``best``) and the states of the larger components (``members``)."""
+#: a layer of single states with at least this many transitions is evaluated as one sparse
+#: product for all columns and reduced by a :class:`SegmentReduce` (made once); a smaller
+#: one by a gather and ``bincount`` per column (no set-up cost: chains of tiny layers)
+LARGE_LAYER = 256
 
-    one: np.ndarray
-    w: sp.csr_array | None
-    leave: np.ndarray
-    ch: np.ndarray
-    starts: np.ndarray
-    grp: np.ndarray
-    best: SegmentReduce | None
-    members: np.ndarray
+
+class _Layer:
+    """One layer of :func:`_layers`: the components of one state (their states ``one``, the
+    transitions of their choices, self-loops with weight 0, with ``succ``, ``w`` and the
+    row ``t_choice`` of each, the probability ``leave`` of leaving by each row, the global
+    choice rows ``ch``, ``starts``/``grp`` of each state's rows) and the states of the
+    larger components (``members``)."""
+
+    __slots__ = ("one", "succ", "w", "t_choice", "leave", "ch", "starts", "grp", "members",
+                 "minimize", "mat", "best")
+
+    def __init__(self, one, succ, w, t_choice, leave, ch, starts, grp, members, minimize):
+        self.one, self.succ, self.w, self.t_choice = one, succ, w, t_choice
+        self.leave, self.ch, self.starts, self.grp = leave, ch, starts, grp
+        self.members, self.minimize = members, minimize
+        self.mat = self.best = None
+        if len(succ) >= LARGE_LAYER:
+            indptr = np.concatenate([[0], np.cumsum(np.bincount(t_choice, minlength=len(ch)))])
+            self.mat = sp.csr_array((w, succ, indptr), shape=(len(ch), int(succ.max()) + 1))
+            self.best = SegmentReduce(np.diff(np.append(starts, len(ch))), minimize=minimize)
+
+    def row_values(self, X: np.ndarray) -> list[np.ndarray]:
+        """``(P_c x_out) / (1 - P_c(self))`` of each row, for each column of *X*."""
+        if self.mat is not None:
+            out = self.mat @ X[:self.mat.shape[1]]
+            return [out[:, c] / self.leave for c in range(X.shape[1])]
+        n = len(self.ch)
+        return [np.bincount(self.t_choice, weights=self.w * X[self.succ, c], minlength=n)
+                / self.leave for c in range(X.shape[1])]
+
+    def reduce(self, q: np.ndarray) -> np.ndarray:
+        if self.best is not None:
+            return self.best(q)
+        return (np.minimum if self.minimize else np.maximum).reduceat(q, self.starts)
 
 
 def _layers(mdp: MDP, maybe: np.ndarray, comps: tuple[int, np.ndarray], minimize: bool
@@ -670,13 +695,9 @@ def _single_layer(mdp: MDP, states: np.ndarray, members: np.ndarray, minimize: b
     self_loop = succ == owner[t_choice]
     stay = np.bincount(t_choice, weights=np.where(self_loop, prob, 0.0), minlength=len(ch))
     leave = np.where(stay < 1.0, 1.0 - stay, np.inf)       # a pure self-loop contributes 0
-    w = sp.csr_array((np.where(self_loop, 0.0, prob), succ,
-                      np.concatenate([[0], np.cumsum(t_len)])), shape=(len(ch), mdp.n_states))
     starts, grp = _groups(n_ch)
-    if not len(states):
-        return _Layer(states, None, leave, ch, starts, grp, None, members)
-    return _Layer(states, w, leave, ch, starts, grp, SegmentReduce(n_ch, minimize=minimize),
-                  members)
+    return _Layer(states, succ, np.where(self_loop, 0.0, prob), t_choice, leave, ch, starts,
+                  grp, members, minimize)
 
 
 def _run_layers(mdp: MDP, layers: list[_Layer], X: np.ndarray, policy: np.ndarray,
@@ -689,7 +710,7 @@ def _run_layers(mdp: MDP, layers: list[_Layer], X: np.ndarray, policy: np.ndarra
     solver needs the three)."""
     sweeps = iterations = 0
     for layer in layers:
-        if layer.w is not None:
+        if len(layer.one):
             _single_states(layer, X, policy, choose)
         if len(layer.members):
             sw, pi = _components(mdp, layer.members, X, policy, minimize)
@@ -715,12 +736,10 @@ def _whole(mdp: MDP, p0: np.ndarray, p1: np.ndarray
 def _single_states(layer: _Layer, X: np.ndarray, policy: np.ndarray, choose: bool = True
                    ) -> None:
     """Closed form for components of one state: ``max_c (P_c x_out) / (1 - P_c(self))``
-    (``min_c`` when the layer was made for the minimum), for each column of *X* (value and both bounds); the
-    first optimal choice of the value into *policy* with *choose*."""
-    out = layer.w @ X          # (one product for every column; reduced column by column:
-    for col in range(X.shape[1]):   # the segment reduction is 5 times faster on 1-d arrays)
-        q = out[:, col] / layer.leave
-        best = layer.best(q)
+    (``min_c`` when the layer was made for the minimum), for each column of *X* (value and
+    both bounds); the first optimal choice of the value into *policy* with *choose*."""
+    for col, q in enumerate(layer.row_values(X)):
+        best = layer.reduce(q)
         X[layer.one, col] = np.clip(best, 0.0, 1.0)
         if col == 0 and choose:
             at_best = np.flatnonzero(q == best[layer.grp])
