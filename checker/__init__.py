@@ -41,7 +41,11 @@ verification (:mod:`checker.verify`):
   ``policy(mdp_state, automaton_state)``, :class:`ProductController` (memory
   updated on product states); :func:`read_array_policy` (.npy, .npz, .csv),
   :func:`save_policy_npz` (:mod:`checker.policies.readwrite`)
-- :func:`verify_policy` -- induced chain, BSCCs, exact probability, certificate
+- :func:`verify_policy` -- induced chain, BSCCs, exact probability, certificate (and with
+  ``reward=`` the policy's expected reward)
+- :func:`policy_reward`, :func:`induced_model` -- a policy's expected reward
+  (:class:`ModelReward` of a reward structure, :class:`ProductReturn` of a reward per product
+  state), the induced chain as a model of kind ``"dtmc"`` (:class:`InducedChain`)
 - :func:`recheck_certificate` -- re-check a certificate from model, automaton and policy
 - :func:`require_recheck`, :func:`require_within_pmax` -- the same checks raising
   :class:`~ltlmdp.errors.InconsistencyError` (exit code 3 in the CLI) on a contradiction
@@ -101,7 +105,13 @@ from checker.policies.readwrite import (
 )
 from checker.verify import (
     Certificate,
+    InducedChain,
+    ModelReward,
+    ProductReturn,
+    RewardResult,
     Verification,
+    induced_model,
+    policy_reward,
     recheck_certificate,
     require_recheck,
     require_within_pmax,
@@ -118,7 +128,8 @@ __all__ = [
     "FiniteMemoryController", "MemorylessPolicy", "controller_from_product_policy",
     "policy_from_json", "policy_to_json", "read_policy", "write_policy",
     "Certificate", "Verification", "recheck_certificate", "require_recheck", "require_within_pmax",
-    "verify_policy",
+    "verify_policy", "InducedChain", "ModelReward", "ProductReturn", "RewardResult",
+    "induced_model", "policy_reward",
     "LocalActions", "ProductController", "QTable", "StochasticPolicy", "read_array_policy",
     "save_policy_npz",
     "check_properties", "PropertyResult",

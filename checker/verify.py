@@ -48,6 +48,12 @@ __all__ = [
     "Verification",
     "induced_chain",
     "verify_policy",
+    "InducedChain",
+    "induced_model",
+    "ModelReward",
+    "ProductReturn",
+    "RewardResult",
+    "policy_reward",
     "recheck_certificate",
     "require_recheck",
     "require_within_pmax",
@@ -134,6 +140,8 @@ class Verification:
     distribution : scipy.sparse.csr_array or None
         For a stochastic policy: its probability of each choice of ``product.mdp``
         in each product state (shape (n_states, n_choices)).
+    reward : RewardResult or None
+        With ``reward=``: the policy's expected reward (:func:`policy_reward`).
     """
 
     probability: float
@@ -146,6 +154,7 @@ class Verification:
     kind: str = "product"
     details: dict = field(default_factory=dict)
     distribution: sp.csr_array | None = None
+    reward: "RewardResult | None" = None
 
 
 def _with_memory(automaton: RabinAutomaton, ctl: FiniteMemoryController) -> RabinAutomaton:
@@ -256,8 +265,10 @@ def _stochastic_chain(mdp: MDP, weights: sp.csr_array) -> sp.csr_array:
     return chain
 
 
-def _controller_chain(product: Product, ctl: Any) -> tuple[_Space, sp.csr_array]:
-    """The chain of a :class:`~checker.policies.kinds.ProductController` over p * n_memory + m."""
+def _controller_chain(product: Product, ctl: Any) -> tuple[_Space, sp.csr_array, np.ndarray]:
+    """The chain of a :class:`~checker.policies.kinds.ProductController` over p * n_memory + m,
+    and the product choice row taken in each of its states (0 at pairs without an action,
+    which the run does not reach)."""
     n_p = product.n_states
     update = np.asarray(ctl.update)
     choice = np.asarray(ctl.choice)
@@ -300,7 +311,7 @@ def _controller_chain(product: Product, ctl: Any) -> tuple[_Space, sp.csr_array]
                           f"{int(product.state_aut[p])}) in memory state {m}, which the controlled run "
                           "can reach")
     pairs = tuple((np.repeat(p.fin, pm), tuple(np.repeat(x, pm) for x in p.inf)) for p in product.pairs)
-    return _Space(product, n, s0, pairs, pm=pm), chain
+    return _Space(product, n, s0, pairs, pm=pm), chain, rows
 
 
 def _chain_of(product: Product, policy: Any) -> tuple[_Space, sp.csr_array, dict]:
@@ -309,25 +320,30 @@ def _chain_of(product: Product, policy: Any) -> tuple[_Space, sp.csr_array, dict
     The facts: ``kind``, ``policy`` (a product policy of ``space.product`` or
     None), ``distribution`` (stochastic policies), ``resolved``
     (:class:`~checker.policies.kinds.Resolved` for the kinds of
-    :mod:`checker.policies.kinds`).
+    :mod:`checker.policies.kinds`), ``rows`` (the choice row of ``space.product.mdp``
+    taken in each chain state; None for a stochastic policy).
     """
     if isinstance(policy, ProductController):
-        space, chain = _controller_chain(product, policy)
-        return space, chain, {"kind": "product-controller", "policy": None}
+        space, chain, rows = _controller_chain(product, policy)
+        return space, chain, {"kind": "product-controller", "policy": None, "rows": rows}
     if isinstance(policy, (MemorylessPolicy, FiniteMemoryController)):
         prod, pol, nm = _as_product_policy(product, policy)
         kind = "memoryless" if isinstance(policy, MemorylessPolicy) else "controller"
-        return _product_space(prod, nm), induced_chain(prod, pol), {"kind": kind, "policy": pol}
+        return _product_space(prod, nm), induced_chain(prod, pol), {"kind": kind, "policy": pol,
+                                                                   "rows": pol}
     res = resolve(product, policy)
     if res is None:
         pol = check_product_policy(product, policy)
-        return _product_space(product, 0), induced_chain(product, pol), {"kind": "product", "policy": pol}
+        return _product_space(product, 0), induced_chain(product, pol), {
+            "kind": "product", "policy": pol, "rows": pol}
     space = _product_space(product, 0)
     if res.choice is not None:
         pol = check_product_policy(product, res.choice)
-        return space, induced_chain(product, pol), {"kind": res.kind, "policy": pol, "resolved": res}
+        return space, induced_chain(product, pol), {"kind": res.kind, "policy": pol,
+                                                    "resolved": res, "rows": pol}
     return space, _stochastic_chain(product.mdp, res.weights), {
-        "kind": res.kind, "policy": None, "distribution": res.weights, "resolved": res}
+        "kind": res.kind, "policy": None, "distribution": res.weights, "resolved": res,
+        "rows": None}
 
 
 def induced_chain(product: Product, policy: np.ndarray) -> sp.csr_array:
@@ -360,7 +376,7 @@ def _state_rows(product: Product, ids: np.ndarray, nm: int) -> np.ndarray:
     return rows[order]
 
 
-def verify_policy(product: Product, policy: Any) -> Verification:
+def verify_policy(product: Product, policy: Any, *, reward: Any = None) -> Verification:
     """Exact verification of a policy on *product*.
 
     Parameters
@@ -380,6 +396,10 @@ def verify_policy(product: Product, policy: Any) -> Verification:
     A stochastic policy induces the chain that mixes its actions' rows by their
     probabilities; its BSCCs are found on the graph of the support (every
     action of positive probability), so probability 0 / 1 stay graph facts.
+
+    With *reward* (a :class:`ModelReward` or a :class:`ProductReturn`) the policy's
+    expected reward on the same chain is evaluated too (:func:`policy_reward`) and
+    returned as ``Verification.reward``.
 
     Returns
     -------
@@ -457,8 +477,12 @@ def verify_policy(product: Product, policy: Any) -> Verification:
     details: dict = {"kind": facts["kind"]}
     if "resolved" in facts:
         details = describe(facts["resolved"], reach, prod)
+    rew = None
+    if reward is not None:
+        rew = _evaluate(_induced(space, chain, facts), reward)
     return Verification(prob, prob_one, prob_zero, cert, values, prod, facts["policy"],
-                        kind=facts["kind"], details=details, distribution=facts.get("distribution"))
+                        kind=facts["kind"], details=details, distribution=facts.get("distribution"),
+                        reward=rew)
 
 
 def _reach_back(chain: sp.csr_array, target: np.ndarray) -> np.ndarray:
@@ -587,3 +611,370 @@ def require_within_pmax(verification: Any, result: Any, what: str = "the policy"
     if result.probability_zero and not verification.probability_zero:
         raise InconsistencyError(
             f"Pmax is 0 by graph, but {what} has probability {p:.12g} (not 0 by graph)")
+
+
+
+# ------------------------------------------------------------------ rewards of a policy
+@dataclass(frozen=True, eq=False)
+class InducedChain:
+    """The Markov chain a policy induces, as a model.
+
+    Attributes
+    ----------
+    mdp : MDP
+        Of kind ``"dtmc"`` (one choice per state), with the model's labels, state
+        valuations and reward structures carried over to each chain state from its
+        model state: the state reward of a chain state is its model state's, its action
+        reward that of the choice the policy takes there (for a stochastic policy the
+        expectation over its choices: the same expected reward at every step, so the same
+        expected discounted, cumulative, reachability and long-run rewards; not the same
+        distribution of the accumulated reward, which a reward bound reads). Its initial
+        state is the chain's.
+    mdp_state, automaton_state : ndarray of int64
+        The model state and automaton state of each chain state (automaton state 0 for a
+        policy of a model given without a product).
+    memory : ndarray of int64 or None
+        The memory state of each chain state of a controller.
+    initial : int
+    product : Product
+        The product the chain's states refer to: the one given, or for a
+        :class:`FiniteMemoryController` the product with its memory.
+    memory_size : int
+        Memory states of a :class:`~checker.policies.kinds.ProductController` (chain state
+        ``p * memory_size + m``), 0 otherwise.
+    """
+
+    mdp: MDP
+    mdp_state: np.ndarray
+    automaton_state: np.ndarray
+    memory: np.ndarray | None
+    initial: int
+    product: Product
+    memory_size: int = 0
+    own_product: bool = True
+
+
+def _trivial_product(model: MDP) -> Product:
+    """*model* as a product with a one-state automaton that reads nothing (a policy of the
+    model is then a policy of this product, and its chain lives on the model's states)."""
+    aut = RabinAutomaton.from_table([], [[0]], 0, [])
+    return build_product(model, aut)
+
+
+def induced_model(product_or_model: Product | MDP, policy: Any) -> InducedChain:
+    """The induced chain of *policy* (any kind :func:`verify_policy` takes; on a model
+    without a product: a :class:`MemorylessPolicy` or a :class:`FiniteMemoryController`)
+    as a model with the rewards and labels carried over (:class:`InducedChain`)."""
+    product = product_or_model if isinstance(product_or_model, Product) else _trivial_product(
+        product_or_model)
+    space, chain, facts = _chain_of(product, policy)
+    return _induced(space, chain, facts)
+
+
+def _induced(space: _Space, chain: sp.csr_array, facts: dict) -> InducedChain:
+    from ltlmdp.mdp import StateValuations, index_dtype
+
+    prod = space.product
+    model = prod.model
+    n = space.n
+    ids = np.arange(n)
+    if space.pm:
+        p_of = ids // space.pm
+        memory = ids % space.pm
+    else:
+        p_of = ids
+        memory = None
+    s_of = prod.state_mdp[p_of].astype(np.int64)
+    q_of = prod.state_aut[p_of].astype(np.int64)
+    if space.nm:     # a controller of the model: its memory folded into the automaton state
+        memory, q_of = q_of % space.nm, q_of // space.nm
+    origin = prod.choice_origin
+    rows = facts.get("rows")
+    arew = {}
+    if rows is not None:
+        m_choice = origin[np.asarray(rows, dtype=np.int64)]
+        for k, v in model.action_rewards.items():
+            arew[k] = np.asarray(v, dtype=np.float64)[m_choice]
+    else:            # stochastic: the expectation over the policy's choices
+        w = facts["distribution"]
+        for k, v in model.action_rewards.items():
+            arew[k] = w @ np.asarray(v, dtype=np.float64)[origin]
+    srew = {k: np.asarray(v, dtype=np.float64)[s_of] for k, v in model.state_rewards.items()}
+    labels = {k: np.asarray(v)[s_of] for k, v in model.labels.items()}
+    val = model.valuations
+    if val is not None:
+        val = StateValuations(val.names, val.values[s_of], val.is_bool, val.definitions)
+    chain = _positive(chain)
+    chain.sort_indices()
+    mdp = MDP.from_trusted_arrays(
+        np.arange(n + 1, dtype=index_dtype(n)), chain.indptr.astype(index_dtype(chain.nnz)),
+        chain.indices.astype(index_dtype(n)), chain.data.astype(np.float64),
+        np.zeros(n, dtype=np.int32), ("policy",), labels=labels, initial=int(space.initial),
+        state_rewards=srew, kind="dtmc", valuations=val, action_rewards=arew)
+    return InducedChain(mdp, s_of, q_of, memory, int(space.initial), prod, space.pm,
+                        own_product=space.nm == 0)
+
+
+@dataclass(frozen=True)
+class ModelReward:
+    """An expected reward of a reward structure of the model, under a policy.
+
+    *kind* is one of
+
+    - ``"discounted"``: ``E[sum_t gamma^t r_t]`` (PRISM 4.11 / Storm ``Cdiscount=gamma``);
+    - ``"reachability"``: ``E[sum_{t < T} r_t]``, ``T`` the first step in *target* (a
+      label name or a mask over model states); infinite where the target is reached with
+      probability below 1 (PRISM's ``R=? [ F target ]``);
+    - ``"cumulative"``: ``E[sum_{t < steps} r_t]`` (``C<=steps``);
+    - ``"long-run"``: the long-run average reward (``S``, ``LRA``).
+
+    ``r_t`` is the state reward of the state of step ``t`` plus the action reward of the
+    choice taken there, of the reward structure *structure* (None: the model's first).
+    """
+
+    kind: str
+    structure: str | None = None
+    gamma: float | None = None
+    target: Any = None
+    steps: int | None = None
+
+
+@dataclass(frozen=True)
+class ProductReturn:
+    """A discounted return with a reward and a discount per state of a product (the
+    learners' own objectives, ``docs/learn.md``).
+
+    *reward*, *discount* (a number or an array) and *stop* (a mask; None: nothing stops)
+    are over product states, shape ``(n_product,)``, or over (product state, memory)
+    pairs of a :class:`~checker.policies.kinds.ProductController`, shape ``(n_product,
+    n_memory)``. With ``x = (p, m)`` the chain state left and ``x' = (p', m')`` the one
+    entered (``m'`` the memory after its update on entering ``p'``), the return is
+
+    - ``on="left"``: ``V(x) = sum_x' P(x, x') [not stop(p', m)] (reward(p, m) +
+      discount(p, m) V(x'))``: the reward and discount of the state left;
+    - ``on="entered"``: ``V(x) = sum_x' P(x, x') [not stop(p', m)] (reward(p', m) +
+      discount(p', m) V(x'))``: those of the state entered, in the memory the step was
+      taken in (before the update on entering it);
+
+    a step into a *stop* state earns nothing and ends the return. With no *stop*,
+    ``on="left"`` is ``V = reward + discount P V``: the paper's utility ``sum_n gamma^n
+    P^n W`` for a constant discount.
+    """
+
+    reward: Any
+    discount: Any
+    stop: Any = None
+    on: str = "left"
+
+
+@dataclass(frozen=True, eq=False)
+class RewardResult:
+    """The expected reward of a policy: at the chain's initial state ``value`` with sound
+    bounds ``[lower, upper]`` (``inf`` where it diverges), and ``values`` over the chain's
+    states (:class:`InducedChain`)."""
+
+    value: float
+    lower: float
+    upper: float
+    values: np.ndarray
+    kind: str
+
+    @property
+    def infinite(self) -> bool:
+        return not np.isfinite(self.value)
+
+    def to_json(self) -> dict:
+        """``value`` and ``bounds`` (``null`` where infinite, with ``infinite: true``: JSON
+        has no infinity), ``kind``."""
+        def num(x: float):
+            return float(x) if np.isfinite(x) else None
+
+        return {"kind": self.kind, "value": num(self.value), "infinite": self.infinite,
+                "bounds": [num(self.lower), num(self.upper)]}
+
+
+def policy_reward(product_or_model: Product | MDP, policy: Any, reward: Any) -> RewardResult:
+    """The expected reward *reward* (a :class:`ModelReward` or a :class:`ProductReturn`)
+    of *policy* on *product_or_model* (a product, or a model for a memoryless policy or a
+    controller of it), exact up to floating point, with sound bounds."""
+    return _evaluate(induced_model(product_or_model, policy), reward)
+
+
+def _evaluate(ch: InducedChain, reward: Any) -> RewardResult:
+    """One home for the rewards of an induced chain (at merge: the reward engine of the
+    property checker answers :class:`ModelReward` on ``ch.mdp``)."""
+    if isinstance(reward, ProductReturn):
+        v, lo, hi = _product_return(ch, reward)
+        kind = "return"
+    elif isinstance(reward, ModelReward):
+        v, lo, hi = _model_reward(ch, reward)
+        kind = reward.kind
+    else:
+        raise PolicyError(f"reward= takes a ModelReward or a ProductReturn, not "
+                          f"{type(reward).__name__}")
+    s0 = ch.initial
+    v.setflags(write=False)
+    return RewardResult(float(v[s0]), float(lo[s0]), float(hi[s0]), v, kind)
+
+
+def _structure(model: MDP, name: str | None) -> np.ndarray:
+    """State plus action reward of each state of the chain *model* (one choice per state)."""
+    names = list(dict.fromkeys([*model.state_rewards, *model.action_rewards]))
+    if name is None:
+        if not names:
+            raise PolicyError("the model has no reward structure")
+        name = names[0]
+    if name not in names:
+        from ltlmdp.util import did_you_mean
+
+        raise PolicyError(f"the model has no reward structure {name!r}{did_you_mean(name, names)}"
+                          f" (its structures: {', '.join(map(repr, names)) or 'none'})")
+    r = np.zeros(model.n_states)
+    if name in model.state_rewards:
+        r += model.state_rewards[name]
+    if name in model.action_rewards:
+        r += model.action_rewards[name]
+    return r
+
+
+def _model_reward(ch: InducedChain, spec: ModelReward) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    m = ch.mdp
+    n = m.n_states
+    P = m.matrix
+    r = _structure(m, spec.structure)
+    if spec.kind == "discounted":
+        g = _discount(spec.gamma, n, closed=False)
+        return _linear_return(P, r, g, np.zeros(n, dtype=bool), "left")
+    if spec.kind == "cumulative":
+        k = spec.steps
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
+            raise PolicyError(f"cumulative reward: steps must be an integer >= 0, got {k!r}")
+        v = np.zeros(n)
+        mag = np.zeros(n)
+        for _ in range(int(k)):
+            v = r + P @ v
+            mag = np.abs(r) + P @ mag
+        err = linalg.ROUNDING * (int(k) + 1) * mag
+        return v, v - err, v + err
+    if spec.kind == "long-run":
+        from checker.longrun import long_run_average
+
+        v, lo, hi = long_run_average(m, r, None)
+        return np.array(v), np.array(lo), np.array(hi)
+    if spec.kind == "reachability":
+        from checker.graph import prob01
+
+        t = spec.target
+        if isinstance(t, str):
+            target = np.asarray(m.label_mask(t), dtype=bool)
+        else:
+            tm = np.asarray(t, dtype=bool)
+            if tm.shape != (ch.product.model.n_states,):
+                raise PolicyError(f"the target is a mask of shape {tm.shape}; expected one entry "
+                                  f"per model state ({ch.product.model.n_states})")
+            target = tm[ch.mdp_state]
+        _p0, p1 = prob01(m, target)
+        v = np.full(n, np.inf)
+        v[target] = 0.0
+        lo, hi = v.copy(), v.copy()
+        ts = np.flatnonzero(p1 & ~target)       # surely reach the target: a finite reward
+        if len(ts):
+            a = (sp.identity(len(ts), format="csr") - P[ts][:, ts]).tocsr()
+            x, err, _how = linalg.solve_with_error(a, r[ts])
+            v[ts], lo[ts], hi[ts] = x, x - err, x + err
+        return v, lo, hi
+    raise PolicyError(f"unknown reward kind {spec.kind!r} (expected discounted, reachability, "
+                      "cumulative or long-run)")
+
+
+def _discount(gamma: Any, n: int, *, closed: bool) -> np.ndarray:
+    g = np.broadcast_to(np.asarray(gamma, dtype=np.float64), (n,)).copy() if gamma is not None else None
+    if g is None or not np.all(np.isfinite(g)) or np.any(g < 0) or np.any(g > 1) or (
+            not closed and np.any(g >= 1)):
+        raise PolicyError(f"a discount must be in [0, 1{']' if closed else ')'}, got {gamma!r}")
+    return g
+
+
+def _over_pairs(ch: InducedChain, a: Any, what: str, dtype) -> np.ndarray:
+    """An array over product states (or (product state, memory) pairs of a product
+    controller) as one value per pair ``p * n_memory + m`` (per product state without
+    memory): the chain's own states."""
+    if not ch.own_product:
+        raise PolicyError(f"{what} over product states needs a policy of the product (a "
+                          "product policy, an RL kind or a ProductController), not a controller "
+                          "of the model with its own memory")
+    n_p = ch.product.n_states
+    arr = np.asarray(a, dtype=dtype)
+    pm = max(ch.memory_size, 1)
+    if arr.ndim == 0:
+        return np.full(n_p * pm, arr.item(), dtype=dtype)
+    if arr.shape == (n_p,):
+        return np.repeat(arr, pm)
+    if ch.memory_size and arr.shape == (n_p, pm):
+        return arr.reshape(-1)
+    want = f"({n_p},) or ({n_p}, {pm}) (product states, memory)" if ch.memory_size else \
+        f"({n_p},) (product states)"
+    raise PolicyError(f"{what} has shape {arr.shape}; expected {want}")
+
+
+def _product_return(ch: InducedChain, spec: ProductReturn) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    if spec.on not in ("left", "entered"):
+        raise PolicyError(f"on= must be 'left' or 'entered', not {spec.on!r}")
+    r = _over_pairs(ch, spec.reward, "the reward", np.float64)
+    if not np.all(np.isfinite(r)):
+        raise PolicyError("the reward must be finite")
+    g = _discount(_over_pairs(ch, spec.discount, "the discount", np.float64), len(r), closed=True)
+    stop = (np.zeros(len(r), dtype=bool) if spec.stop is None
+            else _over_pairs(ch, spec.stop, "stop", bool))
+    return _linear_return(ch.mdp.matrix, r, g, stop, spec.on, max(ch.memory_size, 1))
+
+
+def _linear_return(P: sp.csr_array, r: np.ndarray, g: np.ndarray, stop: np.ndarray, on: str,
+                   pm: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``V`` of :class:`ProductReturn` on the chain *P* whose state ``x`` is the pair
+    ``p * pm + m``, *r*, *g*, *stop* over those pairs: ``(I - M) V = b``, the entry
+    ``x -> x'`` of ``M`` being ``P(x, x') [not stop(p', m)]`` times the discount of the
+    state left (``g(x)``, *on* "left") or entered (``g(p', m)``, "entered"), and ``b`` the
+    expected reward of the step likewise.
+
+    A state *leaks* when its row of ``M`` sums below 1 by the graph: a discount below 1
+    or a step into *stop*. From a state that reaches no leak (a discount of 1 on a cycle
+    that never ends) the return is 0 where no reward is reachable and infinite otherwise
+    (as is the return of every state that reaches such a state; rewards of both signs
+    there have no return: an error). Elsewhere the system is a nonsingular M-matrix,
+    solved with a componentwise error bound (:func:`ltlmdp.linalg.solve_with_error`)."""
+    n = P.shape[0]
+    P = _positive(P)
+    src = np.repeat(np.arange(n), np.diff(P.indptr))
+    dst = P.indices.astype(np.int64)
+    ent = (dst // pm) * pm + src % pm           # (entered product state, memory of the step)
+    go = ~stop[ent]
+    w = P.data * go
+    if on == "left":
+        gt = g[src]
+        b = r * np.bincount(src, weights=w, minlength=n)
+    else:
+        gt = g[ent]
+        b = np.bincount(src, weights=w * r[ent], minlength=n)
+    leak = np.zeros(n, dtype=bool)
+    leak[src[~go | (gt < 1.0)]] = True
+    keep = (w * gt) > 0
+    M = sp.csr_array(((w * gt)[keep], (src[keep], dst[keep])), shape=(n, n))
+    v = np.zeros(n)
+    lo, hi = v.copy(), v.copy()
+    ok = _reach_back(M, leak)
+    if not ok.all():
+        bad = _reach_back(M, ~ok & (b != 0))        # a reward on a cycle that never ends
+        if bad.any():
+            signs = np.sign(b[~ok & (b != 0)])
+            if signs.min() != signs.max():
+                raise PolicyError("the return diverges (rewards of both signs on cycles whose "
+                                  "discount is 1 and that never stop)")
+            v[bad] = lo[bad] = hi[bad] = np.inf * signs[0]
+            ok &= ~bad
+    ts = np.flatnonzero(ok)
+    if len(ts):
+        a = (sp.identity(len(ts), format="csr") - M[ts][:, ts]).tocsr()
+        x, err, _how = linalg.solve_with_error(a, b[ts])
+        v[ts], lo[ts], hi[ts] = x, x - err, x + err
+    return v, lo, hi

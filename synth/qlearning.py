@@ -61,7 +61,7 @@ from ltlmdp.mdp import MDP
 from synth.discounted import check_discount
 
 __all__ = ["Q_METHODS", "QLearningResult", "q_learn", "greedy_controller", "greedy_local",
-           "QCertifier", "committed_live_states"]
+           "QCertifier", "committed_live_states", "own_return"]
 
 #: the model-free methods of this module
 Q_METHODS = ("q-rabin", "q-limit-reach", "q-two-discount")
@@ -440,3 +440,49 @@ class QCertifier:
     def __call__(self, result: QLearningResult) -> tuple[float, bool]:
         v = self.verify(result)
         return float(v.probability), bool(v.probability_one)
+
+
+def own_return(method: str, product: Any, *, gamma: float, pair: int | None = None,
+               pairs: tuple[int, ...] = (), w_good: float = 500.0, w_bad: float = -500.0,
+               zeta: float = 0.99, gamma_b: float = 0.99) -> Any:
+    """The learner's own discounted objective, on the plain *product* (no training resets),
+    as a :class:`checker.ProductReturn` for :func:`checker.policy_reward` (``docs/learn.md``):
+
+    - ``"algorithm1"``, ``"q-rabin"``: the paper's utility ``sum_t gamma^t W(x_t)`` of pair
+      *pair* (``w_good`` on G, ``w_bad`` on B: the weight of the state left, from step 0);
+    - ``"q-limit-reach"`` (memory: the mode, 0 and one per pair of *pairs*): entering an
+      accepting state of the committed pair earns ``1 - zeta`` and the return goes on with
+      discount ``gamma * zeta``, any other step discounts by ``gamma``;
+    - ``"q-two-discount"``: leaving an accepting state of the committed pair earns
+      ``1 - gamma_b`` and discounts by ``gamma_b``, any other state earns 0 and discounts by
+      ``gamma``.
+
+    For the mode learners a step into a rejecting state of the committed pair, or in mode 0
+    into a dead automaton state, ends the return (the learner's episode ends there with
+    value 0), each judged in the mode the step was taken in, as the learner does; a jump
+    costs no step.
+    """
+    from checker import ProductReturn
+
+    from synth.learning import automaton_weights, dead_automaton_states
+
+    aut = product.automaton
+    q = product.state_aut
+    if method in ("algorithm1", "q-rabin"):
+        w = automaton_weights(aut, 0 if pair is None else pair, w_good, w_bad)
+        return ProductReturn(w[q], gamma, None, "left")
+    if method not in ("q-limit-reach", "q-two-discount"):
+        raise PolicyError(f"method {method!r} (expected algorithm1 or one of {', '.join(Q_METHODS)})")
+    modes = 1 + len(pairs)
+    acc = np.zeros((product.n_states, modes), dtype=bool)
+    stop = np.zeros((product.n_states, modes), dtype=bool)
+    stop[:, 0] = dead_automaton_states(aut)[q]
+    for j, i in enumerate(pairs, 1):
+        p = aut.pairs[i]
+        acc[:, j] = (p.good & ~p.fin)[q]
+        stop[:, j] = (p.fin | ~committed_live_states(aut, i))[q]
+    if method == "q-limit-reach":
+        return ProductReturn(np.where(acc, 1.0 - zeta, 0.0), np.where(acc, gamma * zeta, gamma),
+                             stop, "entered")
+    return ProductReturn(np.where(acc, 1.0 - gamma_b, 0.0), np.where(acc, gamma_b, gamma), stop,
+                         "left")

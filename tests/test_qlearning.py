@@ -168,7 +168,6 @@ def test_learn_method_errors(capsys, tmp_path):
     for extra, msg in [(["--method", "q-rabin", "--alpha", "0.5"], "--alpha"),
                        (["--method", "q-rabin", "--sweep-every", "5"], "--sweep-every"),
                        (["--method", "q-limit-reach", "--explore", "rmax"], "rmax"),
-                       (["--method", "q-limit-reach", "--policy-out", str(tmp_path / "p.json")], "--policy-out"),
                        (["--method", "q-limit-reach", "--zeta", "1"], "--zeta"),
                        (["--method", "q-two-discount", "--gamma-b", "0.99995"], "--gamma-b"),
                        (["--method", "q-rabin", "--gamma", "1"], "--gamma"),

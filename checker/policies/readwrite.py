@@ -46,6 +46,7 @@ from checker.policies.kinds import (
     FiniteMemoryController,
     LocalActions,
     MemorylessPolicy,
+    ProductController,
     QTable,
     StochasticPolicy,
     check_product_policy,
@@ -127,6 +128,10 @@ def policy_to_json(policy: Any, *, product: Product | None = None, model: MDP | 
         }
         _add_valuations(doc["actions"], model, "state")
         return doc
+    if isinstance(policy, ProductController):
+        if product is None:
+            raise PolicyError("writing a product controller needs the product")
+        return _product_controller_json(policy, product, objective)
     if product is None:
         raise PolicyError("writing a product policy needs the product")
     pol = check_product_policy(product, policy)
@@ -149,6 +154,47 @@ def policy_to_json(policy: Any, *, product: Product | None = None, model: MDP | 
     if objective is not None:
         doc["objective"] = objective
     _add_valuations(doc["states"], product.model, "mdp_state")
+    return doc
+
+
+def _automaton_json(product: Product) -> dict:
+    aut = product.automaton
+    return {"states": aut.n_states, "aps": list(aut.aps), "initial": aut.initial,
+            "update": np.asarray(aut.delta).tolist()}
+
+
+def _product_controller_json(ctl: ProductController, product: Product,
+                             objective: str | None) -> dict:
+    """The ``"product-controller"`` object: one entry per (product state, memory) pair with
+    the memory after entering the state and, where the controller has one, its action."""
+    update = np.asarray(ctl.update, dtype=np.int64)
+    choice = np.asarray(ctl.choice, dtype=np.int64)
+    n_p, pm = product.n_states, ctl.n_memory
+    if update.shape != (n_p, pm) or choice.shape != (n_p, pm):
+        raise PolicyError(f"the product controller's tables have shapes {update.shape} and "
+                          f"{choice.shape}; expected ({n_p}, n_memory)")
+    model = product.model
+    s_of, q_of = product.state_mdp.tolist(), product.state_aut.tolist()
+    first = model.row_starts[product.state_mdp].tolist()
+    names = model.action_names
+    acts = model.choice_action
+    entries = []
+    for p, (u_row, c_row) in enumerate(zip(update.tolist(), choice.tolist())):
+        for m in range(pm):
+            e = {"mdp_state": s_of[p], "automaton_state": q_of[p], "memory": m,
+                 "next_memory": u_row[m]}
+            c = c_row[m]
+            if c >= 0:
+                e["action"] = names[int(acts[first[p] + c])]
+                e["choice"] = c
+            entries.append(e)
+    doc = {"format": POLICY_FORMAT, "version": POLICY_VERSION, "kind": "product-controller",
+           "automaton": _automaton_json(product), "memory_states": pm,
+           "initial_memory": int(ctl.initial)}
+    if objective is not None:
+        doc["objective"] = objective
+    doc["states"] = entries
+    _add_valuations(entries, model, "mdp_state")
     return doc
 
 
@@ -321,6 +367,10 @@ def policy_from_json(data: Mapping, *, model: MDP, product: Product | None = Non
                     choice[s, m] = _choice_by_name(model, s, str(get_field(e, "action", "action entry")),
                                                    _local(e))
             return FiniteMemoryController(aps, m0, update, choice, names)
+        if kind == "product-controller":
+            if product is None:
+                raise PolicyError("a product controller needs the product to be read against")
+            return _product_controller(data, product, lines, objective)
         if kind == "product":
             if product is None:
                 raise PolicyError("a product policy needs the product to be read against")
@@ -387,8 +437,92 @@ def policy_from_json(data: Mapping, *, model: MDP, product: Product | None = Non
         raise exc.located(source) from None
     except (TypeError, ValueError, AttributeError) as exc:
         raise PolicyError(f"malformed policy: {exc}", source=source) from None
-    raise PolicyError(f"unknown policy kind {kind!r} (expected 'product', 'memoryless' or 'controller')",
-                      source=source)
+    raise PolicyError(f"unknown policy kind {kind!r} (expected 'product', 'memoryless', "
+                      "'controller' or 'product-controller')", source=source)
+
+
+def _product_controller(data: Mapping, product: Product, lines: _Lines,
+                        objective: str | None) -> ProductController:
+    """A ``"product-controller"`` object read against *product* (its automaton checked as a
+    product policy's): every (product state, memory) pair of the product needs an entry."""
+    wrote = data.get("objective")
+    if wrote is not None:
+        check_objective(wrote)
+    check_objectives_agree(wrote, objective, command=False)
+    check_automaton(get_field(data, "automaton", "product controller"), product)
+    pm = json_int(get_field(data, "memory_states", "product controller"), "memory_states")
+    if not 1 <= pm <= 1 << 16:
+        raise PolicyError(f"memory_states is {pm} (expected 1 to {1 << 16})")
+    m0 = json_int(get_field(data, "initial_memory", "product controller"), "initial_memory")
+    if not 0 <= m0 < pm:
+        raise PolicyError(f"initial memory {m0} out of range 0..{pm - 1}")
+    nq = product.automaton.n_states
+    n_p = product.n_states
+    model = product.model
+    entries = _entries(data, "states", "product controller")
+    cols = [_int_column(entries, key) for key in ("mdp_state", "automaton_state", "memory",
+                                                  "next_memory")]
+    ok = all(c is not None for c in cols)
+    if ok:
+        s_arr, q_arr, m_arr, u_arr = cols
+        ok = not np.any((s_arr < 0) | (s_arr >= model.n_states) | (q_arr < 0) | (q_arr >= nq)
+                        | (m_arr < 0) | (m_arr >= pm) | (u_arr < 0) | (u_arr >= pm))
+    if not ok:   # the first entry that does not fit raises, with its line
+        for k, e in enumerate(entries):
+            with _at(lines, "states", k):
+                where = _where(lines, "states", k)
+                s = json_int(get_field(e, "mdp_state", "state entry"), f"{where}: mdp_state")
+                q = json_int(get_field(e, "automaton_state", "state entry"),
+                             f"{where}: automaton_state")
+                m = json_int(get_field(e, "memory", "state entry"), f"{where}: memory")
+                u = json_int(get_field(e, "next_memory", "state entry"), f"{where}: next_memory")
+                _check_state(s, model, lines, "states", k, "mdp_state")
+                if not 0 <= q < nq:
+                    raise PolicyError(f"{where}: automaton_state {q} out of range (the automaton "
+                                      f"has states 0..{nq - 1})", line=lines.of("states", k))
+                for what, x in (("memory", m), ("next_memory", u)):
+                    if not 0 <= x < pm:
+                        raise PolicyError(f"{where}: {what} {x} out of range 0..{pm - 1}",
+                                          line=lines.of("states", k))
+        raise PolicyError("malformed product controller entries")   # (not reached)
+    ids = np.atleast_1d(product.index(s_arr, q_arr)) if len(entries) else np.zeros(0, np.int64)
+    used = np.flatnonzero(ids >= 0)        # entries of states this product does not reach: unused
+    keys = ids[used] * pm + m_arr[used]
+    order = np.argsort(keys, kind="stable")
+    same = np.flatnonzero(keys[order][1:] == keys[order][:-1])
+    if len(same):
+        a, b = int(used[order[same[0]]]), int(used[order[same[0] + 1]])
+        raise _duplicate(lines, "states", a, b, f"product state ({int(s_arr[a])}, "
+                         f"{int(q_arr[a])}) in memory state {int(m_arr[a])}")
+    update = np.full((n_p, pm), -1, dtype=np.int64)
+    choice = np.full((n_p, pm), -1, dtype=np.int64)
+    entry_of = np.full((n_p, pm), -1, dtype=np.int64)
+    entry_of.reshape(-1)[keys] = used
+    update.reshape(-1)[keys] = u_arr[used]
+    acted = np.array([isinstance(entries[k], Mapping) and "action" in entries[k]
+                      for k in used.tolist()], dtype=bool).reshape(len(used))
+    lone = [k for k in used[~acted].tolist() if "choice" in entries[k]]
+    if lone:
+        raise PolicyError(f"{_where(lines, 'states', lone[0])}: a choice without an action "
+                          "(expected both or neither)", line=lines.of("states", lone[0]))
+    with_act = used[acted]
+    rows = _rows_by_name(model, s_arr[with_act], [entries[k] for k in with_act.tolist()])
+    if rows is None or (rows < 0).any():   # the first entry that does not fit raises
+        for j in (range(len(with_act)) if rows is None else np.flatnonzero(rows < 0).tolist()):
+            k = int(with_act[j])
+            e = entries[k]
+            with _at(lines, "states", k):
+                _choice_by_name(model, int(s_arr[k]), str(get_field(e, "action", "state entry")),
+                                _local(e))
+    choice.reshape(-1)[keys[acted]] = rows - model.row_starts[s_arr[with_act]]
+    missing = np.argwhere(entry_of < 0)
+    if len(missing):
+        p, m = (int(x) for x in missing[0])
+        raise PolicyError(f"no entry for product state ({int(product.state_mdp[p])}, "
+                          f"{int(product.state_aut[p])}) in memory state {m}, which this product "
+                          f"has ({len(missing)} such pair(s); expected one entry per product "
+                          "state and memory state)")
+    return ProductController(m0, update, choice)
 
 
 def _int_column(entries: list, key: str) -> np.ndarray | None:

@@ -33,15 +33,15 @@ def describe(name: str, aut: RabinAutomaton, automata: dict[str, RabinAutomaton]
 
 
 def policy_automaton_table(path: str | None) -> tuple[int, list] | None:
-    """``(initial, update)`` of the automaton a product policy file was written for, or
-    ``None`` if *path* is not a product policy (or cannot be read: the policy reader
+    """``(initial, update)`` of the automaton a product policy (or product controller) file
+    was written for, or ``None`` if *path* is not one (or cannot be read: the policy reader
     reports that)."""
     if path is None:
         return None
     try:
         with open(path, encoding="utf-8") as fh:
             data = json.load(fh)
-        if data.get("kind") != "product":
+        if data.get("kind") not in ("product", "product-controller"):
             return None
         aut = data["automaton"]
         return int(aut["initial"]), aut["update"]

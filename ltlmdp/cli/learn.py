@@ -138,10 +138,6 @@ def check_learning_args(args: argparse.Namespace) -> None:
         if given:
             raise ParameterError(f"{', '.join(given)} {'is' if len(given) == 1 else 'are'} for "
                                  f"--method algorithm1, not {method} (its step size is --lr)")
-        if getattr(args, "policy_out", None) and method in ("q-limit-reach", "q-two-discount"):
-            raise ParameterError(f"--policy-out writes a memoryless product policy; the policy of "
-                                 f"{method} remembers the pair it committed to (a product "
-                                 "controller, verified here but without a file form yet)")
         if not 0.0 < args.lr <= 1.0:
             raise ParameterError(f"--lr must be in (0, 1], got {args.lr}")
     if args.alpha is None:
@@ -256,7 +252,8 @@ def learn_and_certify(model: MDP, automaton: RabinAutomaton, args: argparse.Name
             "product": product.summary(), "pmax": float(mp.pmax), "pair": None,
             "learned": {"certified_probability": float(ver.probability),
                         "probability_one": bool(ver.probability_one), "steps": 0, "seconds": 0.0,
-                        "steps_per_second": 0.0, "resets_violation": 0, "resets_periodic": 0},
+                        "steps_per_second": 0.0, "resets_violation": 0, "resets_periodic": 0,
+                        "discounted_return": None},
             "pairs": [], "curve": [], "settings": settings, "method": method,
         }
         return {"json": out, "result": None, "product": product, "policy": mp.policy,
@@ -297,7 +294,13 @@ def learn_and_certify(model: MDP, automaton: RabinAutomaton, args: argparse.Name
     best_i, best = max(runs, key=lambda r: (last(r[1])[1], last(r[1])[0]))
     final_p, final_one = last(best)
     policy = qcert.policy(best) if q_method else product_policy(best.policy, product)
-    ver = checker.verify_policy(product, policy)
+    from synth.qlearning import own_return
+
+    # the learner's own objective, exactly, beside the certified probability (docs/learn.md)
+    spec = own_return(method, product, gamma=args.gamma, pair=best_i,
+                      pairs=tuple(best.pairs) if modes else (), w_good=args.w_good,
+                      w_bad=args.w_bad, zeta=args.zeta, gamma_b=args.gamma_b)
+    ver = checker.verify_policy(product, policy, reward=spec)
     checker.require_within_pmax(ver, mp, "the learned policy")
     out = {
         "model": {"states": model.n_states, "choices": model.n_choices},
@@ -313,6 +316,7 @@ def learn_and_certify(model: MDP, automaton: RabinAutomaton, args: argparse.Name
             "steps_per_second": round(best.steps_per_second, 1),
             "resets_violation": best.resets_violation,
             "resets_periodic": best.resets_periodic,
+            "discounted_return": _return_json(ver.reward, method, args),
         },
         "pairs": [{"pair": i, "certified_probability": last(r)[0], "probability_one": last(r)[1]}
                   for i, r in runs],
@@ -331,6 +335,27 @@ def learn_and_certify(model: MDP, automaton: RabinAutomaton, args: argparse.Name
                                  f"and {ver.probability!r} when verified again")
     return {"json": out, "result": best, "product": product, "policy": policy,
             "pmax_result": mp, "verification": ver}
+
+
+#: the learners' own rewards (``docs/learn.md``)
+RETURN_REWARD = {"algorithm1": "rabin-weighted", "q-rabin": "rabin-weighted",
+                 "q-limit-reach": "limit-reach", "q-two-discount": "two-discount"}
+
+
+def _return_json(res, method: str, args: argparse.Namespace) -> dict:
+    """``learned.discounted_return``: the exact return of the learned policy for the
+    learner's own reward and discount (:func:`synth.qlearning.own_return`)."""
+    out = res.to_json()
+    del out["kind"]
+    out["reward"] = RETURN_REWARD[method]
+    out["gamma"] = args.gamma
+    if method in ("algorithm1", "q-rabin"):
+        out.update(w_good=args.w_good, w_bad=args.w_bad)
+    elif method == "q-limit-reach":
+        out["zeta"] = args.zeta
+    else:
+        out["gamma_b"] = args.gamma_b
+    return out
 
 
 def compute(args: argparse.Namespace, console: Console | None = None) -> dict:
@@ -374,6 +399,11 @@ def _outcome(args: argparse.Namespace, console: Console) -> Outcome:
                          f"({lr['steps_per_second']:.0f} steps/s), seed {args.seed}")
         lines.append(f"certified probability {lr['certified_probability']:.6g}"
                      f"{' (probability one)' if lr['probability_one'] else ''}; certificate re-checked")
+        ret = lr.get("discounted_return")
+        if ret is not None:
+            value = "infinite" if ret["infinite"] else f"{ret['value']:.10g}"
+            lines.append(f"discounted return of the learned policy ({ret['reward']} reward, "
+                         f"gamma {ret['gamma']:g}): {value}")
         if args.policy_out and not failed and args.policy_out != "-":
             lines.append(f"learned policy written to {args.policy_out}")
         return "\n".join(lines) + "\n"
