@@ -622,9 +622,9 @@ class InducedChain:
     Attributes
     ----------
     mdp : MDP
-        Of kind ``"dtmc"`` (one choice per state), with the model's labels, state
-        valuations and reward structures carried over to each chain state from its
-        model state: the state reward of a chain state is its model state's, its action
+        Of kind ``"dtmc"`` (one choice per state), with the model's labels (``"init"``
+        marks the chain's initial state alone), state valuations and reward structures
+        carried over to each chain state from its model state: the state reward of a chain state is its model state's, its action
         reward that of the choice the policy takes there (for a stochastic policy the
         expectation over its choices: the same expected reward at every step, so the same
         expected discounted, cumulative, reachability and long-run rewards; not the same
@@ -642,6 +642,8 @@ class InducedChain:
     memory_size : int
         Memory states of a :class:`~checker.policies.kinds.ProductController` (chain state
         ``p * memory_size + m``), 0 otherwise.
+    kind : str
+        The policy's kind, as ``Verification.kind``.
     """
 
     mdp: MDP
@@ -652,6 +654,7 @@ class InducedChain:
     product: Product
     memory_size: int = 0
     own_product: bool = True
+    kind: str = "product"
 
 
 def _trivial_product(model: MDP) -> Product:
@@ -701,6 +704,9 @@ def _induced(space: _Space, chain: sp.csr_array, facts: dict) -> InducedChain:
             arew[k] = w @ np.asarray(v, dtype=np.float64)[origin]
     srew = {k: np.asarray(v, dtype=np.float64)[s_of] for k, v in model.state_rewards.items()}
     labels = {k: np.asarray(v)[s_of] for k, v in model.labels.items()}
+    init = np.zeros(n, dtype=bool)        # ("init": the chain's one initial state)
+    init[int(space.initial)] = True
+    labels["init"] = init
     val = model.valuations
     if val is not None:
         val = StateValuations(val.names, val.values[s_of], val.is_bool, val.definitions)
@@ -712,7 +718,7 @@ def _induced(space: _Space, chain: sp.csr_array, facts: dict) -> InducedChain:
         np.zeros(n, dtype=np.int32), ("policy",), labels=labels, initial=int(space.initial),
         state_rewards=srew, kind="dtmc", valuations=val, action_rewards=arew)
     return InducedChain(mdp, s_of, q_of, memory, int(space.initial), prod, space.pm,
-                        own_product=space.nm == 0)
+                        own_product=space.nm == 0, kind=facts["kind"])
 
 
 @dataclass(frozen=True)

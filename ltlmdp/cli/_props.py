@@ -60,10 +60,12 @@ def check_options(args: argparse.Namespace) -> None:
             raise ParameterError(f"--{opt.replace('_', '-')} applies to PRISM properties (expected "
                                  "--prop or --props)")
     if props:
-        for opt in ("policy", "policy_out", "policy_kind", "temperature"):
-            if getattr(args, opt, None) is not None:
-                raise ParameterError(f"--{opt.replace('_', '-')} applies to --ltl and --hoa, not "
-                                     "to PRISM properties")
+        if getattr(args, "policy_out", None) is not None:
+            raise ParameterError("--policy-out applies to --ltl and --hoa, not to PRISM properties")
+        for opt in ("policy_kind", "temperature"):
+            if getattr(args, opt, None) is not None and getattr(args, "policy", None) is None:
+                raise ParameterError(f"--{opt.replace('_', '-')} describes a --policy file "
+                                     "(expected --policy FILE)")
         if getattr(args, "pmin", False):
             raise ParameterError("--pmin applies to --ltl; a PRISM property says Pmin=? itself")
 
@@ -151,9 +153,19 @@ def outcome(args: argparse.Namespace, console: Console) -> Outcome:
         cut["terminal"] = terminal_for(pfile, prop_consts)(program)
         return cut["terminal"]
 
+    policy = getattr(args, "policy", None)
     with stage("read", f" {args.model}"):
+        # (with a policy every state is built: the policy names the states of the full model)
         model = load_model_arg(args, stage=stage, constants=model_consts,
-                               terminal=None if args.build_full else terminal, console=console)
+                               terminal=None if args.build_full or policy else terminal,
+                               console=console)
+    chain = None
+    if policy:   # the properties are the policy's: checked on its induced Markov chain
+        from ltlmdp.cli.check import policy_chain
+
+        with stage("read_policy"):
+            chain = policy_chain(args, model)
+        model = chain.mdp
     with stage("resolve"):
         resolved = resolve(pfile, model, prop_consts)
     n = len(resolved)
@@ -175,4 +187,8 @@ def outcome(args: argparse.Namespace, console: Console) -> Outcome:
         "fair": bool(args.fair),
         "timings": timings,
     }
+    if chain is not None:
+        out["policy"] = {"file": policy, "kind": chain.kind,
+                         "chain": {"states": chain.mdp.n_states,
+                                   "transitions": chain.mdp.n_transitions}}
     return Outcome(out, lambda: "\n".join(result_line(r) for r in results) + "\n")

@@ -38,7 +38,7 @@ from ltlmdp.cli._common import (
 )
 from ltlmdp.errors import AutomatonError, ParameterError
 
-__all__ = ["register", "run", "compute"]
+__all__ = ["register", "run", "compute", "policy_chain"]
 
 
 def register(subparsers) -> None:
@@ -58,7 +58,8 @@ def register(subparsers) -> None:
     _props.add_arguments(p, src)
     p.add_argument("--policy", metavar="FILE",
                    help="verify this policy: JSON, or an array from RL code (.npy, .npz, .csv over "
-                        "(MDP state, automaton state) pairs; see docs/policies.md)")
+                        "(MDP state, automaton state) pairs; see docs/policies.md); with --prop / "
+                        "--props, check those properties of the policy (on its induced chain)")
     p.add_argument("--policy-kind", choices=("actions", "probabilities", "q"), default=None,
                    help="what an array policy holds: one local action per state, a probability per "
                         "action, or Q-values (the greedy policy, ties reported); integers default "
@@ -139,6 +140,66 @@ def _array_policy_table(path: str) -> tuple[int, list] | None:
             return int(z["automaton_initial"]), z["automaton_update"].tolist()
     except (OSError, ValueError, TypeError, KeyError, EOFError, AttributeError, zipfile.BadZipFile):
         return None
+
+
+def _file_automaton(path: str):
+    """The automaton a product policy, product controller or .npz policy file records (its
+    transition table; no acceptance: only the memory matters for a property of the
+    policy), or None when the file names none (a policy of the model, or an array over
+    pairs without its automaton)."""
+    import json
+
+    from ltlmdp.automata.rabin import RabinAutomaton
+    from ltlmdp.errors import PolicyError
+
+    try:
+        if path.lower().endswith(".npz"):
+            table = _array_policy_table(path)
+            if table is None:
+                return None
+            import numpy as np
+
+            with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:
+                aps = [str(a) for a in z["automaton_aps"].tolist()]
+            initial, update = table
+        elif _is_array_policy(path):
+            return None
+        else:
+            with open(path, encoding="utf-8") as fh:
+                data = json.load(fh)
+            if not isinstance(data, dict) or data.get("kind") not in ("product", "product-controller"):
+                return None
+            aut = data["automaton"]
+            aps, initial, update = [str(a) for a in aut["aps"]], int(aut["initial"]), aut["update"]
+        return RabinAutomaton.from_table(aps, update, initial, [])
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None     # (the policy reader reports what is wrong with the file)
+    except AutomatonError as exc:
+        raise PolicyError(f"the policy's automaton is not valid: {exc.message}", source=path) from None
+
+
+def policy_chain(args: argparse.Namespace, model):
+    """The induced Markov chain of ``--policy`` on *model* (``checker.induced_model``), for
+    PRISM properties of the policy (``--prop``/``--props``): a policy of the model
+    (memoryless, controller), or of the product with the automaton its file records
+    (product policy, product controller, an .npz that names its automaton); an array over
+    MDP states without an automaton is read over the model itself (one automaton state).
+    ``chain.kind`` is the policy's kind."""
+    import checker
+    from ltlmdp.product import DEFAULT_PRODUCT_LIMIT, build_product
+
+    aut = _file_automaton(args.policy)
+    if aut is None:
+        from checker.verify import _trivial_product
+
+        product = _trivial_product(model)
+    else:
+        product = build_product(model, aut, limit=getattr(args, "state_limit", None)
+                                or DEFAULT_PRODUCT_LIMIT)
+    pol = checker.read_policy(args.policy, model=model, product=product,
+                              kind=getattr(args, "policy_kind", None),
+                              temperature=getattr(args, "temperature", None))
+    return checker.induced_model(product, pol)
 
 
 def compute(args: argparse.Namespace, console: Console | None = None) -> dict:

@@ -8,7 +8,9 @@ The model's probabilities are used only to simulate it (the learner sees
 sampled successors) and, at the end, to verify the learned policy exactly
 with ``checker.verify_policy`` on the plain product (no training resets); the
 certificate is re-checked, and a learned policy certified above Pmax is an
-internal inconsistency (exit code 3).
+internal inconsistency (exit code 3). Beside the certified probability the output
+gives the learned policy's exact discounted return for the learner's own reward and
+discount (``learned.discounted_return``, :func:`synth.qlearning.own_return`).
 
 ``MODEL`` takes the forms of every command (a file, a PRISM model with ``--const``,
 ``example:NAME``, ``gridworld[:N]``). Without ``--seed`` a seed is drawn and reported, so that
@@ -90,8 +92,9 @@ def register(subparsers: Any) -> None:
     add_state_limit(p)
     p.add_argument("--json", action="store_true", help="print the JSON result on stdout (docs/learn.md)")
     p.add_argument("--policy-out", metavar="FILE",
-                   help="write the learned product policy as JSON (- for standard output, the "
-                        "report then goes to stderr)")
+                   help="write the learned policy as JSON: a product policy, or for q-limit-reach "
+                        "and q-two-discount a product controller (memory: the mode); - for "
+                        "standard output, the report then goes to stderr")
     p.set_defaults(func=run)
 
 
