@@ -18,6 +18,13 @@ Reachability (:mod:`checker.reach`, the engine every probability goes through):
   policy iteration, topological (component by component) or interval iteration, bounds
 - :func:`max_reachability` -- the maximum with its optimal policy
 
+Rewards on the same engine:
+
+- :func:`long_run_average` (:mod:`checker.longrun`) -- long-run average reward and
+  steady-state probabilities of a Markov chain, or their maximum / minimum on an MDP
+- :func:`reward_bounded_reachability` (:mod:`checker.reward_bounded`) -- Storm's
+  reward-bounded until (``F^{rew<=d}``, ``F^{rew>=B}``) by the epoch unfolding
+
 The automaton of an LTL formula (:mod:`checker.automaton`, one rule for every caller):
 
 - :func:`choose_automaton` -- the automaton to build the product from, and the candidates
@@ -86,6 +93,8 @@ from checker.maxprob import (
     min_probability,
 )
 from checker.reach import ReachResult, max_reachability, reachability
+from checker.longrun import long_run_average
+from checker.reward_bounded import reward_bounded_reachability
 from checker.policies.kinds import (
     FiniteMemoryController,
     LocalActions,
@@ -123,6 +132,7 @@ __all__ = [
     "prob0a", "prob0e", "prob01", "prob1a", "prob1e", "reachable", "sccs", "sccs_within",
     "state_graph",
     "ReachResult", "max_reachability", "reachability", "AutomatonChoice", "choose_automaton",
+    "long_run_average", "reward_bounded_reachability",
     "AcceptingECs", "MaxProbResult", "accepting_ecs", "expected_steps",
     "max_probability", "min_probability",
     "FiniteMemoryController", "MemorylessPolicy", "controller_from_product_policy",

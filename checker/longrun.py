@@ -82,6 +82,8 @@ GAIN_TOLERANCE = 1e-12
 FIRST_TOLERANCE = 1e-7
 #: value-iteration sweeps at most
 MAX_SWEEPS = 200_000
+#: rows of a state whose values differ by less than this (relative) are ties for the greedy policy
+TIE_TOLERANCE = 1e-12
 
 
 def long_run_average(mdp: MDP, state_reward: np.ndarray | None, choice_reward: np.ndarray | None,
@@ -264,17 +266,21 @@ def _mec_gains(mdp: MDP, r: np.ndarray, comp: np.ndarray, K: int, internal: np.n
     active = np.ones(K, dtype=bool)
     tol = FIRST_TOLERANCE
     val = np.zeros(K)
-    lo_b = np.full(K, -np.inf)
-    hi_b = np.full(K, np.inf)
-    pick = None
+    p_lo = np.full(K, -np.inf)
+    p_hi = np.full(K, np.inf)
+    pick = np.full(sysm.k, -1, dtype=np.int64)
     while True:
         vi.run(active, tol)
         # the greedy policy's gain, per MEC the best bottom SCC of its chain (again only
-        # when the policy has changed)
+        # for the MECs still active whose greedy choices have changed)
         new = vi.greedy()
-        if pick is None or not np.array_equal(new, pick):
-            pick = new
-            val, p_lo, p_hi = _policy_gains(sysm, pick, minimize)
+        redo = np.zeros(K, dtype=bool)
+        redo[sysm.mec_of[new != pick]] = True
+        redo &= active
+        if redo.any():
+            pick = np.where(redo[sysm.mec_of], new, pick)
+            v, lo, hi = _policy_gains(sysm, pick, minimize, redo)
+            val[redo], p_lo[redo], p_hi[redo] = v[redo], lo[redo], hi[redo]
         lo_b = np.maximum(vi.lo, p_lo) if not minimize else vi.lo.copy()
         hi_b = np.minimum(vi.hi, p_hi) if minimize else vi.hi.copy()
         if np.any(lo_b > hi_b):
@@ -293,15 +299,18 @@ def _mec_gains(mdp: MDP, r: np.ndarray, comp: np.ndarray, K: int, internal: np.n
     return np.clip(val, lo_b, hi_b), lo_b, hi_b
 
 
-def _policy_gains(sysm: _MecSystem, pick: np.ndarray, minimize: bool
+def _policy_gains(sysm: _MecSystem, pick: np.ndarray, minimize: bool, which: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per MEC: the best (smallest with *minimize*) gain of a bottom SCC of the chain of
-    the rows *pick* (one per local state), and the certified bounds of that gain."""
+    """Per MEC of *which*: the best (smallest with *minimize*) gain of a bottom SCC of the
+    chain of the rows *pick* (one per local state), and the certified bounds of that gain
+    (the other MECs get 0 and infinite bounds)."""
     K = sysm.K
-    label, bg, b_lo, b_hi = _bscc_gains(sysm.P[pick], sysm.rc[pick])
+    st = np.flatnonzero(which[sysm.mec_of])         # (their MECs are closed under the rows)
+    rows = pick[st]
+    label, bg, b_lo, b_hi = _bscc_gains(sysm.P[rows][:, st], sysm.rc[rows])
     member = label >= 0
     b_mec = np.zeros(len(bg), dtype=np.int64)
-    b_mec[label[member]] = sysm.mec_of[member]
+    b_mec[label[member]] = sysm.mec_of[st][member]
     # the best bottom SCC of each MEC, by its gain (ties: the first)
     key = -bg if not minimize else bg
     order = np.lexsort((key, b_mec))
@@ -331,12 +340,17 @@ class _ValueIteration:
         self.sweeps = 0
 
     def greedy(self) -> np.ndarray:
-        """Per local state the first row optimal for the last iterate."""
+        """Per local state the first row optimal for the last iterate (within
+        :data:`TIE_TOLERANCE` relative: rows equal up to rounding are ties, so that the
+        choice does not flip from one iterate to the next)."""
         s = self.s
         starts = np.concatenate([[0], np.cumsum(s.n_ch)[:-1]])
         grp = np.repeat(np.arange(s.k), s.n_ch)
         op = np.minimum if self.minimize else np.maximum
-        at_best = np.flatnonzero(self.q == op.reduceat(self.q, starts)[grp])
+        best = op.reduceat(self.q, starts)[grp]
+        tie = TIE_TOLERANCE * np.maximum(1.0, np.abs(best))
+        ok = self.q <= best + tie if self.minimize else self.q >= best - tie
+        at_best = np.flatnonzero(ok)
         return at_best[np.searchsorted(at_best, starts)]
 
     def run(self, active: np.ndarray, tol: float) -> None:

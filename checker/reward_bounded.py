@@ -419,7 +419,7 @@ def _upper(mdp: MDP, left: np.ndarray, target: np.ndarray, rew: np.ndarray, d: i
            minimize: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``left U^{<= d} target`` by levels 0..d (the budget left)."""
     _check_levels(d + 1)
-    dist = _reward_distance(mdp, left & ~target, target, rew)
+    dist = _reward_distance(mdp, left & ~target, target, rew, d)
     maybe = left & ~target & (dist <= d)
     lev = _level(mdp, maybe, target, rew == 0, rew, d + 1, minimize, collapse=True)
     unf = _Unfolding(lev, target, 0, np.zeros((lev.n_exits, 3)), minimize)
@@ -485,13 +485,14 @@ def _columns(full: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return _frozen(v), _frozen(lo), _frozen(hi)
 
 
-def _reward_distance(mdp: MDP, inside: np.ndarray, target: np.ndarray, rew: np.ndarray
-                     ) -> np.ndarray:
+def _reward_distance(mdp: MDP, inside: np.ndarray, target: np.ndarray, rew: np.ndarray,
+                     cap: int) -> np.ndarray:
     """The least reward accumulated along a path from each state through *inside* states
-    to *target* (0 on *target*; the int64 maximum where there is no such path): Dijkstra
-    on the integer rewards, each edge weighted ``r + 1/(n + 1)`` (csgraph drops edges of
-    weight 0; a path of at most ``n`` edges gains less than 1, so the integer part is the
-    least reward)."""
+    to *target* (0 on *target*), exact up to *cap* (a larger one, or no path: the int64
+    maximum): Dijkstra on the integer rewards, each edge weighted ``min(r, cap) * (n + 1)
+    + 1`` (csgraph drops edges of weight 0; a path has at most ``n`` edges, so the least
+    weight divided by ``n + 1`` is the least reward; every weight up to ``cap * (n + 1)``
+    is an integer that a double holds exactly)."""
     n = mdp.n_states
     far = np.iinfo(np.int64).max
     out = np.full(n, far, dtype=np.int64)
@@ -502,7 +503,11 @@ def _reward_distance(mdp: MDP, inside: np.ndarray, target: np.ndarray, rew: np.n
         return out
     tsrc = src[keep].astype(np.int64)
     tdst = mdp.succ[keep].astype(np.int64)
-    w = rew[mdp.transition_source[keep]].astype(np.float64) + 1.0 / (n + 1)
+    scale = n + 1
+    if (cap + 1) * scale >= 2 ** 53:
+        raise PropertyError(f"reward bound: {cap} levels on {n} states are beyond the exact "
+                            "range of the shortest-path search")
+    w = np.minimum(rew[mdp.transition_source[keep]], cap + 1).astype(np.float64) * scale + 1.0
     # reversed edges (successor -> state), the lightest of parallel edges
     key = tdst * n + tsrc
     order = np.lexsort((w, key))
@@ -511,7 +516,7 @@ def _reward_distance(mdp: MDP, inside: np.ndarray, target: np.ndarray, rew: np.n
     key, w = key[first], w[first]
     g = sp.csr_array((w, (key // n, key % n)), shape=(n, n))
     dist = csgraph.dijkstra(g, directed=True, indices=np.flatnonzero(target), min_only=True)
-    ok = np.isfinite(dist)
-    out[ok] = np.floor(dist[ok]).astype(np.int64)
+    ok = np.isfinite(dist) & (dist < (cap + 1) * scale)
+    out[ok] = dist[ok].astype(np.int64) // scale
     out[target] = 0
     return out

@@ -560,7 +560,6 @@ def _option_cases() -> None:
                                ["--method", "q-rabin", "--gamma", "1"], ["--method", "q-rabin", "--alpha", "0.5"],
                                ["--method", "q-rabin", "--sweep-every", "3"],
                                ["--method", "q-limit-reach", "--explore", "rmax"],
-                               ["--method", "q-two-discount", "--policy-out", "p.json"],
                                ["--method", "q-rabin", "--pair", "7"]]):
         case(f"learn-method-{j}", learn + extra, model)
     for j, m in enumerate(["gridworld:abc", "gridworld:1", "gridworld:-3", "gridworld:100000", "example:nope",

@@ -300,10 +300,13 @@ def learn_and_certify(model: MDP, automaton: RabinAutomaton, args: argparse.Name
     from synth.qlearning import own_return
 
     # the learner's own objective, exactly, beside the certified probability (docs/learn.md)
+    extra = ({"zeta": args.zeta} if method == "q-limit-reach" else
+             {"gamma_b": args.gamma_b} if method == "q-two-discount" else
+             {"w_good": args.w_good, "w_bad": args.w_bad})
     spec = own_return(method, product, gamma=args.gamma, pair=best_i,
-                      pairs=tuple(best.pairs) if modes else (), w_good=args.w_good,
-                      w_bad=args.w_bad, zeta=args.zeta, gamma_b=args.gamma_b)
-    ver = checker.verify_policy(product, policy, reward=spec)
+                      pairs=tuple(best.pairs) if modes else (), **extra)
+    ver = checker.verify_policy(product, policy)
+    returned = checker.policy_reward(product, policy, spec)
     checker.require_within_pmax(ver, mp, "the learned policy")
     out = {
         "model": {"states": model.n_states, "choices": model.n_choices},
@@ -319,7 +322,7 @@ def learn_and_certify(model: MDP, automaton: RabinAutomaton, args: argparse.Name
             "steps_per_second": round(best.steps_per_second, 1),
             "resets_violation": best.resets_violation,
             "resets_periodic": best.resets_periodic,
-            "discounted_return": _return_json(ver.reward, method, args),
+            "discounted_return": _return_json(returned, method, args),
         },
         "pairs": [{"pair": i, "certified_probability": last(r)[0], "probability_one": last(r)[1]}
                   for i, r in runs],
@@ -394,11 +397,13 @@ def _outcome(args: argparse.Namespace, console: Console) -> Outcome:
         lines = ([note] if note else []) + [
             f"product: {out['product']['states']} states, automaton {out['automaton']['states']} "
             f"states / {out['automaton']['pairs']} pair(s); Pmax = {out['pmax']:.6g}"]
-        if out["pair"] is None:
+        if out["automaton"]["pairs"] == 0:
             lines.append("the automaton has no Rabin pair: no run satisfies the formula, nothing "
                          "to learn")
         else:
-            lines.append(f"learned (pair {out['pair']}): {lr['steps']} steps in {lr['seconds']:.2f} s "
+            which = (f"pair {out['pair']}" if out["pair"] is not None else
+                     f"committing to pair(s) {', '.join(map(str, out.get('commits_to', [])))}")
+            lines.append(f"learned ({which}): {lr['steps']} steps in {lr['seconds']:.2f} s "
                          f"({lr['steps_per_second']:.0f} steps/s), seed {args.seed}")
         lines.append(f"certified probability {lr['certified_probability']:.6g}"
                      f"{' (probability one)' if lr['probability_one'] else ''}; certificate re-checked")
