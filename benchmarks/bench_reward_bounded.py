@@ -1,5 +1,6 @@
 """Reward-bounded reachability and long-run averages against Storm:
-``python -m benchmarks.bench_reward_bounded [--quick] [--rounds K] [--out DIR]``.
+``python -m benchmarks.bench_reward_bounded [--quick] [--rounds K] [--out DIR]
+[--only reward-bounds|long-run]``.
 
 Two tables, each tool a whole process on the same input, interleaved round by round:
 
@@ -199,6 +200,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--out", default=None)
+    ap.add_argument("--only", choices=("reward-bounds", "long-run"), default=None,
+                    help="run one of the two tables only")
     ap.add_argument("--run", nargs="+", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.run:   # one measured process
@@ -209,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     rows = []
     for name, fam, model, props, consts, prop, states in INSTANCES:
-        if args.quick and name not in QUICK:
+        if args.only == "long-run" or (args.quick and name not in QUICK):
             continue
         mf, pf = str(QCOMP / fam / model), str(QCOMP / fam / props)
         ref = _reference(fam, consts, prop)
@@ -226,7 +229,7 @@ def main(argv: list[str] | None = None) -> int:
     lra_rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for name, n_mec, size in LRA_INSTANCES:
-            if args.quick and n_mec > 10_000:
+            if args.only == "reward-bounds" or (args.quick and n_mec > 10_000):
                 continue
             from ltlmdp.io.drn import write_drn
 

@@ -41,8 +41,9 @@ lower and upper bounds) on one auxiliary model built once for all levels:
   collects the reward needed). A Markov chain is treated as the minimum.
 
 The bounds are propagated from level to level (the exits carry the lower and upper
-bounds of the level they read), so they are sound up to floating-point rounding as
-the engine's are (see :mod:`checker.reach`). Which states have probability 0 at every
+bounds of the level they read), as sound as the engine's (see :mod:`checker.reach`),
+and widened at the end by the rounding the closed forms of the layers may have
+accumulated over all levels (:func:`_columns`). Which states have probability 0 at every
 level is decided by graph: for an upper bound, no path inside *left* reaches the target
 with at most ``d`` accumulated (a shortest-path search on the integer rewards); for a
 lower bound, no path inside *left* collects ``B`` and then reaches the target (one
@@ -431,12 +432,13 @@ def _upper(mdp: MDP, left: np.ndarray, target: np.ndarray, rew: np.ndarray, d: i
     sorted_dist = q_dist[by_dist]
     last_zero = int(sorted_dist[-1]) if lev.k else 0     # (no state is zeroed from here on)
     X = np.zeros((lev.k, unf.cols))
+    e = -1
     for e in range(d + 1):
         X = unf.solve(e)
         X[by_dist[np.searchsorted(sorted_dist, e, side="right"):]] = 0.0
         if unf.keep(e, X) and e >= last_zero:
             break      # the last levels are equal: so is every later one
-    return _columns(_full(lev, unf.columns(X), target))
+    return _columns(_full(lev, unf.columns(X), target), (e + 1) * len(lev.layers or ()))
 
 
 def _lower(mdp: MDP, left: np.ndarray, target: np.ndarray, rew: np.ndarray, need: int,
@@ -465,7 +467,8 @@ def _lower(mdp: MDP, left: np.ndarray, target: np.ndarray, rew: np.ndarray, need
         X[~pos] = 0.0                            # the reward needed cannot be collected
         pos_ring[e % unf.depth, :lev.k] = pos
         unf.keep(e, X)
-    return _columns(_full(lev, unf.columns(X), np.zeros(n, dtype=bool)))
+    return _columns(_full(lev, unf.columns(X), np.zeros(n, dtype=bool)),
+                    need * len(lev.layers or ()))
 
 
 def _positive(lev: _Level, exit_positive: np.ndarray) -> np.ndarray:
@@ -478,10 +481,22 @@ def _positive(lev: _Level, exit_positive: np.ndarray) -> np.ndarray:
     return can_reach(lev.mdp, tgt, restrict=lev.solved | tgt)[:lev.k]
 
 
-def _columns(full: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _columns(full: np.ndarray, steps: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Value, lower and upper bound as arrays; with *steps* (the layer solves of the
+    unfolding) the bounds widened by the rounding those closed forms may accumulate,
+    :data:`ltlmdp.linalg.ROUNDING` each (values in [0, 1]; each closed form averages its
+    inputs, so their errors add up, they do not grow), except where a value is exactly 0
+    or 1 (decided by graph, or the target)."""
     v, lo, hi = (np.ascontiguousarray(full[:, i]) for i in range(3))
     lo = np.minimum(lo, v)
     hi = np.maximum(hi, v)
+    if steps:
+        from ltlmdp.linalg import ROUNDING
+
+        slack = ROUNDING * (steps + 1)
+        inner = (v > 0.0) & (v < 1.0)
+        lo[inner] = np.maximum(lo[inner] - slack, 0.0)
+        hi[inner] = np.minimum(hi[inner] + slack, 1.0)
     return _frozen(v), _frozen(lo), _frozen(hi)
 
 

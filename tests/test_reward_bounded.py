@@ -170,7 +170,7 @@ def _check_reference(m, v, lo, hi, ref: Fraction):
     s0 = m.initial
     exact = float(ref)
     assert v[s0] == exact or math.isclose(v[s0], exact, rel_tol=TOL, abs_tol=0.0), (v[s0], exact)
-    assert lo[s0] <= exact * (1 + 1e-12) and exact * (1 - 1e-12) <= hi[s0], (lo[s0], hi[s0], exact)
+    assert Fraction(float(lo[s0])) <= ref <= Fraction(float(hi[s0])), (lo[s0], hi[s0], exact)
     if ref == 0:   # decided by graph: exactly 0
         assert v[s0] == lo[s0] == hi[s0] == 0.0
 
