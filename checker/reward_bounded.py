@@ -55,7 +55,6 @@ component layers.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from numbers import Integral
 

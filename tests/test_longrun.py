@@ -58,40 +58,11 @@ def test_agrees_with_storm_many(tmp_path, seed):
     _storm_case(tmp_path, seed, n_max=11 if seed % 2 else 60)
 
 
-def _many_mecs(n_mec: int, size: int, seed: int = 0) -> tuple[MDP, np.ndarray, np.ndarray]:
-    """*n_mec* rings of *size* states (choice 0: the next state; choice 1: the next or the
-    one after, 1/2 each) and *n_mec* transient states, each choosing between two random
-    rings or moving on to a random later transient state: many small end components."""
-    rng = np.random.default_rng(seed)
-    S = n_mec * size
-    s = np.arange(S)
-    base = s // size * size
-    nxt = base + (s % size + 1) % size
-    aft = base + (s % size + 2) % size
-    j = np.arange(n_mec)
-    later = np.minimum(j + 1 + rng.integers(0, 8, n_mec), n_mec - 1)
-    ring_a = rng.integers(0, n_mec, n_mec) * size
-    ring_b = rng.integers(0, n_mec, n_mec) * size
-    lens = np.concatenate([np.stack([np.ones(S, int), np.full(S, 2)], 1).ravel(),
-                           np.stack([np.full(n_mec, 2), np.ones(n_mec, int)], 1).ravel()])
-    succ = np.concatenate([np.stack([nxt, nxt, aft], 1).ravel(),
-                           np.stack([ring_a, S + later, ring_b], 1).ravel()])
-    prob = np.concatenate([np.tile([1.0, 0.5, 0.5], S), np.tile([0.5, 0.5, 1.0], n_mec)])
-    # a transient state whose "later" is itself (the last one) goes to a ring instead
-    last = np.flatnonzero(later == j)
-    idx = 3 * S + 3 * last + 1
-    succ[idx] = ring_b[last]
-    dup = succ[idx] == succ[idx - 1]
-    succ[idx[dup]] = (ring_b[last[dup]] + 1)
-    m = MDP.from_arrays(np.arange(0, 2 * (S + n_mec) + 1, 2), np.concatenate([[0], np.cumsum(lens)]),
-                        succ, prob)
-    sr = rng.integers(0, 5, m.n_states).astype(float)
-    ar = rng.integers(0, 3, m.n_choices).astype(float)
-    return m, sr, ar
-
-
 def test_many_small_end_components_at_once():
-    m, sr, ar = _many_mecs(3000, 3)
+    from benchmarks.bench_reward_bounded import many_mecs
+
+    m = many_mecs(3000, 3)
+    sr, ar = m.state_rewards["r"], m.action_rewards["r"]
     r = sr[m.choice_state] + ar
     for minimize in (False, True):
         comp, internal, g, lo, hi = component_gains(m, r, minimize=minimize)
