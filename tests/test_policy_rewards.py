@@ -316,3 +316,40 @@ def test_the_learned_rabin_return_is_the_papers_utility(method, tmp_path):
     want = evaluate_policy(prod.mdp, rabin_rewards(prod, doc["pair"], 500.0, -500.0), 0.98, pol)
     assert ret["value"] == pytest.approx(want[prod.initial], rel=1e-10)
     assert ret["bounds"][0] <= want[prod.initial] <= ret["bounds"][1]
+
+
+def test_every_rl_kind_gives_the_reward_of_the_policy_it_names(tmp_path):
+    """A Q-table (greedy), a callable and a one-hot stochastic policy that all name the same
+    deterministic policy have its reward; an .npy array over the model's states read by
+    ``check --policy --prop`` is the model's own memoryless policy."""
+    from checker import LocalActions, QTable
+
+    m = load_model("example:grid5x5")
+    prod = build_product(m, translate(SPEC, degeneralize=True))
+    pol = checker.max_probability(prod, policy=True).policy
+    local = pol - prod.mdp.row_starts[:-1]
+    nq = prod.automaton.n_states
+    k = int(np.diff(m.row_starts).max())
+    table = np.zeros((m.n_states * nq, k))
+    table[prod.state_mdp * nq + prod.state_aut, local] = 1.0
+    from synth.rabin_reward import rabin_rewards
+
+    spec = ProductReturn(rabin_rewards(prod, 0), 0.95)
+    want = checker.policy_reward(prod, pol, spec).value
+    by_pair = dict(zip(zip(prod.state_mdp.tolist(), prod.state_aut.tolist()), local.tolist()))
+    for p in (LocalActions(table.argmax(axis=1)), QTable(table), StochasticPolicy(table),
+              lambda s, q: by_pair[(s, q)]):
+        assert checker.policy_reward(prod, p, spec).value == pytest.approx(want, rel=1e-12)
+    # an array over the model's states alone: the chain of the model itself
+    acts = np.zeros(m.n_states, dtype=np.int64)
+    np.save(tmp_path / "a.npy", acts)
+    rc, out, err = run_cli(["check", "example:grid5x5", "--policy", str(tmp_path / "a.npy"),
+                            "--prop", 'P=? [ F "goal" ]', "--json"])
+    assert rc == 0, err
+    doc = json.loads(out)
+    ch = checker.induced_model(m, MemorylessPolicy(m.row_starts[:-1].astype(np.int64)))
+    from checker.reach import reachability
+
+    want = reachability(ch.mdp, ch.mdp.labels["goal"]).values[ch.initial]
+    assert doc["properties"][0]["value"] == pytest.approx(want, abs=1e-12)
+    assert doc["policy"]["kind"] == "actions" and doc["policy"]["chain"]["states"] == m.n_states
