@@ -581,10 +581,61 @@ def _solve_maybe(mdp: MDP, maybe: np.ndarray, X: np.ndarray, policy: np.ndarray,
     by component layer (*comps*: the maybe states' strongly connected components, from
     :func:`~checker.graph.sccs_within`), or as one group (*comps* None: ``"interval"``);
     returns the value-iteration and policy-iteration steps and the method used."""
+    if comps is None:
+        return (*_components(mdp, np.flatnonzero(maybe), X, policy, minimize), "interval")
+    return _run_layers(mdp, _layers(mdp, maybe, comps, minimize), X, policy, minimize)
+
+
+#: a layer of single states with at least this many transitions is evaluated as one sparse
+#: product for all columns and reduced by a :class:`SegmentReduce` (made once); a smaller
+#: one by a gather and ``bincount`` per column (no set-up cost: chains of tiny layers)
+LARGE_LAYER = 256
+
+
+class _Layer:
+    """One layer of :func:`_layers`: the components of one state (their states ``one``, the
+    transitions of their choices, self-loops with weight 0, with ``succ``, ``w`` and the
+    row ``t_choice`` of each, the probability ``leave`` of leaving by each row, the global
+    choice rows ``ch``, ``starts``/``grp`` of each state's rows) and the states of the
+    larger components (``members``)."""
+
+    __slots__ = ("one", "succ", "w", "t_choice", "leave", "ch", "starts", "grp", "members",
+                 "minimize", "mat", "best")
+
+    def __init__(self, one, succ, w, t_choice, leave, ch, starts, grp, members, minimize):
+        self.one, self.succ, self.w, self.t_choice = one, succ, w, t_choice
+        self.leave, self.ch, self.starts, self.grp = leave, ch, starts, grp
+        self.members, self.minimize = members, minimize
+        self.mat = self.best = None
+        if len(succ) >= LARGE_LAYER:
+            indptr = np.concatenate([[0], np.cumsum(np.bincount(t_choice, minlength=len(ch)))])
+            self.mat = sp.csr_array((w, succ, indptr), shape=(len(ch), int(succ.max()) + 1))
+            self.best = SegmentReduce(np.diff(np.append(starts, len(ch))), minimize=minimize)
+
+    def row_values(self, X: np.ndarray) -> list[np.ndarray]:
+        """``(P_c x_out) / (1 - P_c(self))`` of each row, for each column of *X*."""
+        if self.mat is not None:
+            out = self.mat @ X[:self.mat.shape[1]]
+            return [out[:, c] / self.leave for c in range(X.shape[1])]
+        n = len(self.ch)
+        return [np.bincount(self.t_choice, weights=self.w * X[self.succ, c], minlength=n)
+                / self.leave for c in range(X.shape[1])]
+
+    def reduce(self, q: np.ndarray) -> np.ndarray:
+        if self.best is not None:
+            return self.best(q)
+        return (np.minimum if self.minimize else np.maximum).reduceat(q, self.starts)
+
+
+def _layers(mdp: MDP, maybe: np.ndarray, comps: tuple[int, np.ndarray], minimize: bool
+            ) -> list[_Layer]:
+    """The maybe states' components in layers of a topological order of the component
+    graph (Kahn's algorithm, vectorised: a layer is every component whose successors are
+    all in earlier layers). Depends only on the model and *maybe*: a caller solving the
+    same states for many right-hand sides (the levels of a reward bound) builds it once
+    (for the optimum it is made for: *minimize*)."""
     ms = np.flatnonzero(maybe)
     k = len(ms)
-    if comps is None:
-        return (*_components(mdp, ms, X, policy, minimize), "interval")
     n_scc, comp = comps
     size = np.bincount(comp, minlength=n_scc)
     local = np.full(mdp.n_states, -1, dtype=np.int64)
@@ -606,17 +657,13 @@ def _solve_maybe(mdp: MDP, maybe: np.ndarray, X: np.ndarray, policy: np.ndarray,
     comp_start = np.concatenate([[0], np.cumsum(size)])
     ready = np.flatnonzero(pending == 0)
     done = 0
-    sweeps = iterations = 0
+    layers = []
     while len(ready):
         small = ready[size[ready] == 1]
         big = ready[size[ready] > 1]
         one = by_comp[comp_start[small]]
-        if len(one):
-            _single_states(mdp, ms[one], X, policy, minimize)
         members = by_comp[concat_ranges(comp_start[big], size[big])]
-        if len(members):
-            sw, pi = _components(mdp, ms[members], X, policy, minimize)
-            sweeps, iterations = sweeps + sw, iterations + pi
+        layers.append(_single_layer(mdp, ms[one], ms[members], minimize))
         batch = np.concatenate([one, members])
         done += len(ready)
         # components that now have every successor solved (only the edges into this layer)
@@ -631,6 +678,43 @@ def _solve_maybe(mdp: MDP, maybe: np.ndarray, X: np.ndarray, policy: np.ndarray,
     if done != n_scc:
         raise InconsistencyError(f"the component graph of the maybe states is not acyclic "
                                  f"({done} of {n_scc} components solved)")
+    return layers
+
+
+def _single_layer(mdp: MDP, states: np.ndarray, members: np.ndarray, minimize: bool) -> _Layer:
+    """The :class:`_Layer` of the single-state components *states* and the larger
+    components' states *members*."""
+    rs = mdp.row_starts
+    n_ch = rs[states + 1] - rs[states]
+    ch = concat_ranges(rs[states], n_ch)
+    owner = np.repeat(states, n_ch)
+    t_len = mdp.indptr[ch + 1] - mdp.indptr[ch]
+    tr = concat_ranges(mdp.indptr[ch], t_len)
+    t_choice = np.repeat(np.arange(len(ch)), t_len)
+    succ, prob = mdp.succ[tr], mdp.prob[tr]
+    self_loop = succ == owner[t_choice]
+    stay = np.bincount(t_choice, weights=np.where(self_loop, prob, 0.0), minlength=len(ch))
+    leave = np.where(stay < 1.0, 1.0 - stay, np.inf)       # a pure self-loop contributes 0
+    starts, grp = _groups(n_ch)
+    return _Layer(states, succ, np.where(self_loop, 0.0, prob), t_choice, leave, ch, starts,
+                  grp, members, minimize)
+
+
+def _run_layers(mdp: MDP, layers: list[_Layer], X: np.ndarray, policy: np.ndarray,
+                minimize: bool, *, choose: bool = True) -> tuple[int, int, str]:
+    """Fill *X* and *policy* on the states of *layers* (:func:`_layers`), layer by layer;
+    returns the value-iteration and policy-iteration steps and ``"topological"``.
+
+    Without *choose* the single states' choices are not written into *policy*. *X* may
+    have one column (the value alone) when no layer has a larger component (their
+    solver needs the three)."""
+    sweeps = iterations = 0
+    for layer in layers:
+        if len(layer.one):
+            _single_states(layer, X, policy, choose)
+        if len(layer.members):
+            sw, pi = _components(mdp, layer.members, X, policy, minimize)
+            sweeps, iterations = sweeps + sw, iterations + pi
     return sweeps, iterations, "topological"
 
 
@@ -649,29 +733,17 @@ def _whole(mdp: MDP, p0: np.ndarray, p1: np.ndarray
     return _policy_method(mdp, p1, p0, p1, minimize=False, want_policy=False)
 
 
-def _single_states(mdp: MDP, states: np.ndarray, X: np.ndarray, policy: np.ndarray,
-                   minimize: bool) -> None:
+def _single_states(layer: _Layer, X: np.ndarray, policy: np.ndarray, choose: bool = True
+                   ) -> None:
     """Closed form for components of one state: ``max_c (P_c x_out) / (1 - P_c(self))``
-    (``min_c`` when minimising), for the value and both bounds."""
-    rs = mdp.row_starts
-    n_ch = rs[states + 1] - rs[states]
-    ch = concat_ranges(rs[states], n_ch)
-    owner = np.repeat(states, n_ch)
-    t_len = mdp.indptr[ch + 1] - mdp.indptr[ch]
-    tr = concat_ranges(mdp.indptr[ch], t_len)
-    t_choice = np.repeat(np.arange(len(ch)), t_len)
-    succ, prob = mdp.succ[tr], mdp.prob[tr]
-    self_loop = succ == owner[t_choice]
-    stay = np.bincount(t_choice, weights=np.where(self_loop, prob, 0.0), minlength=len(ch))
-    leave = np.where(stay < 1.0, 1.0 - stay, np.inf)       # a pure self-loop contributes 0
-    w = np.where(self_loop, 0.0, prob)
-    starts, grp = _groups(n_ch)
-    for col in range(3):
-        out = np.bincount(t_choice, weights=w * X[succ, col], minlength=len(ch))
-        best, first = _group_best(out / leave, starts, grp, minimize)
-        X[states, col] = np.clip(best, 0.0, 1.0)
-        if col == 0:
-            policy[states] = ch[first]
+    (``min_c`` when the layer was made for the minimum), for each column of *X* (value and
+    both bounds); the first optimal choice of the value into *policy* with *choose*."""
+    for col, q in enumerate(layer.row_values(X)):
+        best = layer.reduce(q)
+        X[layer.one, col] = np.clip(best, 0.0, 1.0)
+        if col == 0 and choose:
+            at_best = np.flatnonzero(q == best[layer.grp])
+            policy[layer.one] = layer.ch[at_best[np.searchsorted(at_best, layer.starts)]]
 
 
 def _components(mdp: MDP, states: np.ndarray, X: np.ndarray, policy: np.ndarray,
