@@ -254,7 +254,7 @@ def test_warm_simplex_pivots_to_the_optimum_from_a_poor_start(monkeypatch, seed)
     """Without value-iteration sweeps the dual simplex starts from the basis of the first
     choice of every state, which is not optimal here: it must pivot, by itself, to the
     optimum that Clarabel's LP and policy iteration find."""
-    import synth.discounted as d
+    import checker.discounted as d  # (the engine synth.discounted imports)
 
     m, w, gamma = _scc_case(seed)
     scale = _scale(w, gamma)
@@ -276,7 +276,7 @@ def test_warm_simplex_pivots_to_the_optimum_from_a_poor_start(monkeypatch, seed)
 
 
 def test_warm_simplex_iteration_limit_is_not_an_answer(monkeypatch):
-    import synth.discounted as d
+    import checker.discounted as d  # (the engine synth.discounted imports)
 
     m, w, gamma = _scc_case(1)
     monkeypatch.setattr(d, "LP_START_SWEEPS", 0)
@@ -291,8 +291,9 @@ def test_warm_simplex_iteration_limit_is_not_an_answer(monkeypatch):
 def test_auto_lp_solver_by_structure():
     from benchmarks.instances import random_labelled_mdp
     from ltlmdp.models.gridworld import gridworld
+    from checker.discounted import _lp_structure_solver
     from synth.discounted import (LP_SOLVER_EXPANDER, LP_SOLVER_EXPANDER_SMALL,
-                                  LP_SOLVER_PLANAR, LP_SOLVER_WARM, _lp_structure_solver)
+                                  LP_SOLVER_PLANAR, LP_SOLVER_WARM)
 
     def choice(m, w, free):
         return _lp_structure_solver(m, w, 0.98, free)
@@ -341,7 +342,7 @@ def test_pi_decides_by_each_states_own_error_bars_far_from_the_reward():
     np.testing.assert_array_equal(r.policy[:-1], fast)  # what exact arithmetic gives
     assert r.extra["undecided_states"] == 0 == r.summary()["undecided_states"]
     # a tolerance of 1e-11 x scale calls the far choices tied and keeps "slow" there
-    old, _ = __import__("synth.discounted", fromlist=["_greedy"])._greedy(
+    old, _ = __import__("checker.discounted", fromlist=["_greedy"])._greedy(
         m, gamma * (m.matrix @ r.values), 1e-11 * _scale(w, gamma), m.row_starts[:-1])
     assert np.count_nonzero(old[:-1] != fast) > 300
 
@@ -454,7 +455,7 @@ def test_auto_falls_back_when_highs_finds_the_warm_start_dual_infeasible(monkeyp
     """On largergrid-reach's product HiGHS factorised the (dual feasible) start basis into
     duals of 1e218: "auto" must then solve the LP by factorisation and say so; the warm
     solver named on its own gives no answer."""
-    import synth.discounted as d
+    import checker.discounted as d  # (the engine synth.discounted imports)
 
     m, w, gamma = _scc_case(2)
     monkeypatch.setattr(d, "_lp_highs_warm", lambda *a, **k: (
