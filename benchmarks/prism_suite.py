@@ -6,12 +6,13 @@ each property is preceded by ``// RESULT: value`` (a number, a fraction, ``true`
 undefined constant ``c``. Each property file is checked with
 ``ltlmdp check MODEL --props FILE --json`` (``--fair`` when its ``.args`` file runs
 PRISM with ``-fair``; once per constant value a RESULT names), in this process, and
-every property's result is compared with its RESULT:
+every property's result is compared with its RESULT (``Infinity`` is the value
+``--json`` writes as ``"Infinity"``):
 
 - *passed*: the same number (within 1e-6), the same truth value, or an error where
   PRISM expects one;
-- *not supported*: ltlmdp reports a construct it does not implement (``R``, ``S``,
-  ``E``/``A``);
+- *not supported*: ltlmdp reports a construct it does not implement (``E``/``A``,
+  multi-objective queries, and, without :mod:`checker.longrun`, long-run averages);
 - *wrong*: anything else (a different value, an error where PRISM has a value, a
   value where PRISM has an error).
 
@@ -73,6 +74,8 @@ def _parse_expected(text: str) -> tuple[str, Any]:
     word = t.split()[0] if t.split() else ""
     if word in ("true", "false"):
         return "bool", word == "true"
+    if word in ("Infinity", "-Infinity"):
+        return "number", math.inf if word == "Infinity" else -math.inf
     try:
         return "number", float(Fraction(word))
     except (ValueError, ZeroDivisionError):
@@ -103,10 +106,11 @@ def expected_results(props_text: str, property_lines: list[int]) -> list[list[Ex
 
 
 def _model_of(props: Path) -> Path:
+    """The model of a property file: ``m.nm.props``, ``m.nm.fair.props``,
+    ``m.nm.reach.props`` ... are of ``m.nm``."""
     name = props.name[: -len(".props")]
-    for suffix in (".nofair", ".fair", ".nonprob"):
-        if name.endswith(suffix):
-            name = name[: -len(suffix)]
+    while not props.with_name(name).exists() and name.count(".") > 1:
+        name = name.rsplit(".", 1)[0]
     return props.with_name(name)
 
 
@@ -141,6 +145,8 @@ def _judge(exp: Expected, entry: dict) -> tuple[bool, str]:
     if exp.kind == "bool":
         return isinstance(v, bool) and v is exp.value, got
     if exp.kind == "number":
+        if math.isinf(exp.value):   # --json writes an infinite value as "Infinity"
+            return v == ("Infinity" if exp.value > 0 else "-Infinity"), got
         return (isinstance(v, (int, float)) and not isinstance(v, bool)
                 and math.isfinite(v) and abs(v - exp.value) <= TOLERANCE), got
     return False, got

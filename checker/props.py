@@ -50,7 +50,7 @@ from ltlmdp.prism.props import (PropertyError, Resolved, bound_interval, is_prop
                                 path_to_ltl, state_values)
 from ltlmdp.product import DEFAULT_PRODUCT_LIMIT
 
-__all__ = ["PropertyResult", "check_properties", "PropertyChecker"]
+__all__ = ["PropertyResult", "check_properties", "PropertyChecker", "json_number", "INFINITY"]
 
 
 @dataclass
@@ -85,10 +85,25 @@ class PropertyResult:
             out["error"] = self.error
             out["not_supported"] = self.not_supported
             return out
-        out.update({"kind": self.kind, "value": self.value, "bounds": self.bounds,
-                    "seconds": self.seconds, "filter": self.filter, "states": self.states,
-                    "method": self.method})
+        out.update({"kind": self.kind, "value": json_number(self.value),
+                    "bounds": json_number(self.bounds), "seconds": self.seconds,
+                    "filter": self.filter, "states": self.states, "method": self.method})
         return out
+
+
+#: how ``--json`` writes an infinite value (JSON has no number for it; PRISM prints it so)
+INFINITY = "Infinity"
+
+
+def json_number(x: Any) -> Any:
+    """*x* (a value, bounds, a range, a list of ``[state, value]``) with every infinite
+    float as the string ``"Infinity"`` (``"-Infinity"``), the representation of
+    ``--json`` (``docs/properties.md``)."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return INFINITY if x > 0 else "-" + INFINITY if x < 0 else "NaN"
+    if isinstance(x, list):
+        return [json_number(y) for y in x]
+    return x
 
 
 @dataclass
@@ -165,6 +180,19 @@ def _check_vector(v: np.ndarray, lo: np.ndarray, hi: np.ndarray, what: str) -> N
                                  f"value {v[bad]!r}, upper {hi[bad]!r}")
 
 
+def _check_reward_vector(v: np.ndarray, lo: np.ndarray, hi: np.ndarray, what: str, *,
+                         negative: bool = False) -> None:
+    """The bounds of an expected reward contain its value (and are not negative, unless
+    the rewards may be); a contradiction is an :class:`InconsistencyError`."""
+    ok = (lo <= v) & (v <= hi) & ~np.isnan(v)
+    if not negative:
+        ok &= lo >= 0.0
+    if not np.all(ok):
+        bad = int(np.flatnonzero(~ok)[0])
+        raise InconsistencyError(f"the bounds of {what} cross at state {bad}: lower {lo[bad]!r}, "
+                                 f"value {v[bad]!r}, upper {hi[bad]!r}")
+
+
 class PropertyChecker:
     """Evaluates resolved properties on one model, sharing work between them (state
     formulas, reachability vectors, products)."""
@@ -178,6 +206,7 @@ class PropertyChecker:
         self._masks: dict[str, np.ndarray] = {}
         self._until: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._ltl: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._rewards: dict[tuple, tuple[tuple[np.ndarray, np.ndarray, np.ndarray], str]] = {}
         self._methods: list[str] = []
         self._order: np.ndarray | None = None
 
@@ -294,6 +323,10 @@ class PropertyChecker:
             return _Val(state_values(self.model, e, states))
         if isinstance(e, ast.ProbOp):
             return self._prob(e, states)
+        if isinstance(e, ast.RewardOp):
+            return self._reward(e, states)
+        if isinstance(e, ast.LongRunOp):
+            return self._long_run(e, states)
         if isinstance(e, ast.FilterOp):
             value, bounds, _ = self._apply_filter(e, self._filter_states(e))
             if isinstance(value, list):
@@ -309,7 +342,7 @@ class PropertyChecker:
         intervals: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
         def leaf(node: ast.Expr) -> ast.Expr:
-            if isinstance(node, (ast.ProbOp, ast.FilterOp)):
+            if isinstance(node, (ast.ProbOp, ast.RewardOp, ast.LongRunOp, ast.FilterOp)):
                 val = self._eval(node, states)
                 name = f"\x02{len(extra)}"
                 typ = "bool" if val.v.dtype == bool else (
@@ -345,6 +378,154 @@ class PropertyChecker:
             return _Val(v)
         return _Val(v, np.minimum(at_lo, at_hi), np.maximum(at_lo, at_hi))
 
+    # ------------------------------------------------- R, T and S operators
+    def _minimize(self, word: str, query: str) -> bool:
+        """Whether an operator's query asks for the minimum (``=?`` needs a DTMC)."""
+        if query == "=?" and self.model.kind == "mdp":
+            raise PropertyError(f"{word}=? needs a DTMC, but the model is an MDP (write "
+                                f"{word}max=? or {word}min=?)")
+        if query in ("min=?", "max=?"):
+            return query == "min=?"
+        return query in (">=", ">")  # ~r holds under every scheduler: the minimum compared
+
+    def _reward(self, op: ast.RewardOp, states: np.ndarray) -> _Val:
+        word = "T" if op.op == "T" else "R"
+        minimize = self._minimize(word, op.query)
+        v, lo, hi = self._reward_vectors(op, minimize and self.model.kind == "mdp")
+        return _compared(word, op.query, op.bound, v[states], lo[states], hi[states], states,
+                         "expected reward" if word == "R" else "expected time")
+
+    def _reward_vectors(self, op: ast.RewardOp, minimize: bool
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The optimal value of an ``R`` or ``T`` operator at every state, with bounds."""
+        from checker import rewards as rw
+
+        m, path = self.model, op.path
+        name = None if op.reward is None else op.reward.name  # type: ignore[attr-defined]
+        steps = None if path.steps is None else int(path.steps.value)  # type: ignore[attr-defined]
+        g = None if path.discount is None else float(path.discount.value)  # type: ignore[attr-defined]
+        target = self._mask(path.target) if path.op == "F" else None
+        key = (op.op, name, path.op, steps, g, minimize,
+               None if target is None else target.tobytes())
+        if key in self._rewards:
+            out, method = self._rewards[key]
+            self._methods.append(method)
+            return out
+        self.status(f"expected reward ({path.op})")
+        if op.op == "T":
+            r = np.ones(m.n_choices)
+        elif path.op == "I":
+            r = rw.state_rewards(m, name)
+        else:
+            r = rw.choice_rewards(m, name)
+        if path.op != "I" and np.any(r < 0):
+            raise PropertyError(f'reward structure "{name}" has negative rewards (supported for '
+                                "I=k only)")
+        if path.op == "F":
+            res = rw.reachability_reward(m, target, r, minimize=minimize)
+            kind = "expected-time" if op.op == "T" else "reward-reachability"
+        elif path.op == "I":
+            res, kind = rw.instantaneous_reward(m, r, steps, minimize=minimize), "reward-instantaneous"
+        elif path.op == "C" and steps is not None:
+            res = rw.cumulative_reward(m, r, steps, minimize=minimize, discount=g)
+            kind = "reward-cumulative" + ("-discounted" if g is not None else "")
+        elif path.op == "C" and g is not None:
+            from checker.discounted import discounted_value
+
+            self.status(f"discounted reward ({m.n_states:,} states)")
+            res, how = discounted_value(m, rw.state_rewards(m, name), np.asarray(
+                m.action_rewards[name], dtype=np.float64) if name in m.action_rewards else None,
+                g, minimize=minimize)
+            kind = f"reward-discounted:{how}"
+        elif path.op == "C":
+            res, kind = rw.total_reward(m, r, minimize=minimize), "reward-total"
+        else:   # S: the long-run average reward
+            v, lo, hi = self._long_run_average(rw.state_rewards(m, name),
+                                               np.asarray(m.action_rewards[name], dtype=np.float64)
+                                               if name in m.action_rewards else None, minimize)
+            self._rewards[key] = ((v, lo, hi), "reward-long-run")
+            self._methods.append("reward-long-run")
+            return v, lo, hi
+        if res.method not in ("steps",) and not kind.startswith("reward-discounted"):
+            kind += f":{res.method}"
+        out = (np.asarray(res.values), np.asarray(res.lower), np.asarray(res.upper))
+        _check_reward_vector(*out, f"{op.op}[{path}]", negative=path.op == "I")
+        self._rewards[key] = (out, kind)
+        self._methods.append(kind)
+        return out
+
+    def _long_run(self, op: ast.LongRunOp, states: np.ndarray) -> _Val:
+        """``S`` and ``LRA`` of a state formula: the long-run average of its indicator."""
+        minimize = self._minimize(op.op, op.query) and self.model.kind == "mdp"
+        phi = self._mask(op.operand).astype(np.float64)
+        key = ("LRA", phi.tobytes(), minimize)
+        if key in self._rewards:
+            (v, lo, hi), _ = self._rewards[key]
+        else:
+            v, lo, hi = self._long_run_average(phi, None, minimize)
+            self._rewards[key] = ((v, lo, hi), "long-run")
+        self._methods.append("long-run")
+        return _compared(op.op, op.query, op.bound, v[states], lo[states], hi[states], states,
+                         "long-run probability")
+
+    def _long_run_average(self, state_reward: np.ndarray | None,
+                          choice_reward: np.ndarray | None, minimize: bool
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The long-run average reward (:func:`checker.longrun.long_run_average`)."""
+        try:
+            from checker.longrun import long_run_average
+        except ImportError:
+            raise PropertyError("long-run averages (S, LRA) need checker.longrun, which is not "
+                                "installed", not_supported=True) from None
+        self.status("long-run average")
+        v, lo, hi = long_run_average(self.model, state_reward, choice_reward, minimize=minimize)
+        out = (np.asarray(v, dtype=np.float64), np.asarray(lo, dtype=np.float64),
+               np.asarray(hi, dtype=np.float64))
+        _check_reward_vector(*out, "a long-run average",
+                             negative=state_reward is not None and bool(np.any(state_reward < 0)))
+        return out
+
+    def _reward_bounded(self, t: ast.Temporal, ops: list[np.ndarray], minimize: bool,
+                        states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``a U^{rew{"r"}~d} b`` and ``F^{rew{"r"}~d} b``
+        (:func:`checker.reward_bounded.reward_bounded_reachability`)."""
+        from checker import rewards as rw
+
+        try:
+            from checker.reward_bounded import reward_bounded_reachability
+        except ImportError:
+            raise PropertyError("reward-bounded reachability needs checker.reward_bounded, which "
+                                "is not installed", not_supported=True) from None
+        if self.fair:
+            raise PropertyError("reward bounds with --fair", not_supported=True)
+        b = t.bound
+        name = b.reward.name  # type: ignore[union-attr]
+        r = rw.choice_rewards(self.model, name)
+        if np.any(r < 0) or not np.all(r == np.floor(r)):
+            raise PropertyError(f'the reward bound of {t.op}{b} needs non-negative integer rewards, '
+                                f'but reward structure "{name}" has others')
+        d = float(b.low.value)  # type: ignore[attr-defined]
+        # with integer rewards: acc <= d iff acc <= floor(d), acc < d iff acc < ceil(d), ...
+        bound = math.floor(d) if b.op in ("<=", ">") else math.ceil(d)
+        if t.op == "F":
+            left, target = np.ones(self.model.n_states, dtype=bool), ops[0]
+        else:
+            left, target = ops
+        opt = minimize and self.model.kind == "mdp"
+        key = ("rewbound", name, b.op, bound, opt, left.tobytes(), target.tobytes())
+        if key not in self._rewards:
+            self.status(f"reward-bounded reachability ({t.op}{b})")
+            v, lo, hi = reward_bounded_reachability(self.model, left, target,
+                                                    r.astype(np.int64), int(bound), b.op,
+                                                    minimize=opt)
+            out = (np.asarray(v, dtype=np.float64), np.asarray(lo, dtype=np.float64),
+                   np.asarray(hi, dtype=np.float64))
+            _check_vector(*out, f"P[{t}]")
+            self._rewards[key] = (out, "reward-bounded")
+        self._methods.append("reward-bounded")
+        v, lo, hi = self._rewards[key][0]
+        return v[states], lo[states], hi[states]
+
     # ---------------------------------------------------------- P operators
     def _prob(self, op: ast.ProbOp, states: np.ndarray) -> _Val:
         m = self.model
@@ -358,20 +539,7 @@ class PropertyChecker:
         else:
             minimize = False     # P<=p and P=? (a DTMC: min and max agree)
         v, lo, hi = self._path(op.path, minimize, states)
-        if op.bound is None:
-            return _Val(v, lo, hi)
-        p = float(op.bound.value)  # type: ignore[attr-defined]
-        rel = op.query
-        holds = {">=": lo >= p, ">": lo > p, "<=": hi <= p, "<": hi < p}[rel]
-        fails = {">=": hi < p, ">": hi <= p, "<=": lo > p, "<": lo >= p}[rel]
-        undecided = ~(holds | fails)
-        if undecided.any():
-            i = int(np.flatnonzero(undecided)[0])
-            where = "" if len(states) == 1 else f" at state {int(states[i])}"
-            raise PropertyError(f"P{rel}{p!r}: the probability{where} is {v[i]:.17g} within its "
-                                f"bounds [{lo[i]:.17g}, {hi[i]:.17g}], which do not decide the "
-                                "comparison (exact arithmetic would be needed)")
-        return _Val(holds, prob=(v, lo, hi))
+        return _compared("P", op.query, op.bound, v, lo, hi, states, "probability")
 
     def _path(self, path: ast.Expr, minimize: bool, states: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -404,6 +572,8 @@ class PropertyChecker:
 
         n = self.model.n_states
         ops = [self._mask(x) for x in t.operands]
+        if t.bound is not None and t.bound.rewarded:
+            return self._reward_bounded(t, ops, minimize, states)
         iv = bound_interval(t)
         if t.op == "X":
             self._methods.append("bounded")
@@ -506,6 +676,26 @@ class PropertyChecker:
         if minimize:
             return 1.0 - v, 1.0 - hi, 1.0 - lo
         return v, lo, hi
+
+
+def _compared(word: str, rel: str, bound: ast.Expr | None, v: np.ndarray, lo: np.ndarray,
+              hi: np.ndarray, states: np.ndarray, what: str) -> _Val:
+    """The values, or with a *bound* (``P>=p``, ``R<r``, ...: *word* is the operator,
+    *rel* the relation) whether each holds, decided from the sound bounds (``inf``
+    included); bounds that do not decide it are the property's error."""
+    if bound is None:
+        return _Val(v, lo, hi)
+    p = float(bound.value)  # type: ignore[attr-defined]
+    holds = {">=": lo >= p, ">": lo > p, "<=": hi <= p, "<": hi < p}[rel]
+    fails = {">=": hi < p, ">": hi <= p, "<=": lo > p, "<": lo >= p}[rel]
+    undecided = ~(holds | fails)
+    if undecided.any():
+        i = int(np.flatnonzero(undecided)[0])
+        where = "" if len(states) == 1 else f" at state {int(states[i])}"
+        raise PropertyError(f"{word}{rel}{p!r}: the {what}{where} is {v[i]:.17g} within its "
+                            f"bounds [{lo[i]:.17g}, {hi[i]:.17g}], which do not decide the "
+                            "comparison (exact arithmetic would be needed)")
+    return _Val(holds, prob=(v, lo, hi))
 
 
 def _monotone(e: ast.Expr, name: str) -> bool:

@@ -371,11 +371,13 @@ def _evaluate(system: _System, cur: np.ndarray, lin: str, fmt: str, x0: np.ndarr
     return _solve(a, system.b[cur], lin, x0, rtol), a
 
 
-def _iterate(system: _System, cur: np.ndarray, *, minimize: bool, lin: str, fmt: str
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+def _iterate(system: _System, cur: np.ndarray, *, minimize: bool, lin: str, fmt: str,
+             relative: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """Policy iteration from the proper policy *cur* (a row per state): evaluate, switch
     each state to its best row where that improves by more than
-    :data:`IMPROVEMENT_THRESHOLD`, until nothing does or :data:`MAX_PI_ITERATIONS`.
+    :data:`IMPROVEMENT_THRESHOLD` (with *relative*, times ``max(1, |value|)``: values
+    that are not probabilities, as expected rewards), until nothing does or
+    :data:`MAX_PI_ITERATIONS`.
 
     Returns the last policy, its values, the row values ``q = b + P v`` and the steps.
     """
@@ -387,8 +389,9 @@ def _iterate(system: _System, cur: np.ndarray, *, minimize: bool, lin: str, fmt:
         del a   # (not alive during the next factorization)
         q = system.b + system.P @ v
         best, first = _group_best(q, system.starts, system.grp, minimize)
-        improve = best < q[cur] - IMPROVEMENT_THRESHOLD if minimize else (
-            best > q[cur] + IMPROVEMENT_THRESHOLD)
+        slack = (IMPROVEMENT_THRESHOLD * np.maximum(1.0, np.abs(q[cur])) if relative
+                 else IMPROVEMENT_THRESHOLD)
+        improve = best < q[cur] - slack if minimize else best > q[cur] + slack
         if not improve.any() or iterations >= MAX_PI_ITERATIONS:
             return cur, v, q, iterations
         cur = np.where(improve, first, cur)
@@ -400,7 +403,8 @@ def _certify(system: _System, v: np.ndarray, cur: np.ndarray, *, minimize: bool,
              ) -> tuple[float, np.ndarray, np.ndarray]:
     """``(δ, lower, upper)``: the smallest δ = scale * 10**e (e in :data:`CERTIFY_EXPONENTS`)
     for which ``v - δ`` and ``v + δ``, clipped to *bounds*, pass the fixpoint checks of
-    the module docstring for the policy *cur*; ``inf`` and the whole range if none does."""
+    the module docstring for the policy *cur*; ``inf`` and the whole range if none does.
+    *scale* may be a vector (a half-width per state; δ is then that vector)."""
     b, P, grp = system.b, system.P, system.grp
     floor, ceiling = bounds
     for exp in CERTIFY_EXPONENTS:

@@ -182,6 +182,11 @@ class MDP:
         The variable valuation of each state, if known.
     action_rewards : mapping of str to ndarray of float
         Optional action reward models, one value per choice.
+    reward_names : tuple of str
+        The reward structures in the order of their declaration, when the input has one
+        that the two mappings cannot tell (a PRISM file whose structures have state
+        rewards, action rewards or neither); empty otherwise. Read the order from
+        :attr:`reward_structures`.
     """
 
     row_starts: np.ndarray
@@ -199,6 +204,7 @@ class MDP:
     initial_states: np.ndarray | None = None
     valuations: StateValuations | None = None
     action_rewards: Mapping[str, np.ndarray] = field(default_factory=lambda: MappingProxyType({}))
+    reward_names: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.initial_states is None:
@@ -285,6 +291,15 @@ class MDP:
     def successors(self, choice: int) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = self.indptr[choice], self.indptr[choice + 1]
         return self.succ[lo:hi], self.prob[lo:hi]
+
+    @property
+    def reward_structures(self) -> tuple[str, ...]:
+        """The names of the reward structures in order: :attr:`reward_names` when given,
+        else those of :attr:`state_rewards` and then the others of :attr:`action_rewards`
+        (a structure in neither has reward 0 everywhere)."""
+        if self.reward_names:
+            return self.reward_names
+        return tuple(dict.fromkeys([*self.state_rewards, *self.action_rewards]))
 
     def summary(self) -> dict:
         """The stable summary used by ``ltlmdp info --json``."""

@@ -2,9 +2,13 @@
 with a RESULT line, checked by ``ltlmdp check --props`` (:mod:`benchmarks.prism_suite`).
 
 No answer may be wrong; every property in scope -- P operators (``Pmax=?``, ``Pmin=?``,
-``P=?``, ``P~p``, in filters and expressions) over LTL or step-bounded path formulas --
-must pass; the only ones not supported are those with rewards (``R``), steady state
-(``S``) or the path quantifiers ``E``/``A``. The table per folder is printed (``-s``).
+``P=?``, ``P~p``, in filters and expressions) over LTL or step-bounded path formulas,
+rewards (``R``: ``F``, ``C``, ``C<=k``, ``I=k``, long-run ``S``) and steady state
+(``S``) -- must pass; the only ones not supported are those with the path quantifiers
+``E``/``A``. (The long-run ``S`` forms are computed by :mod:`checker.longrun`, of the
+branch ``longrun``; the reward files of ``dtmcs/rewards`` and ``mdps/rewards`` with
+action rewards need the builder of the branch ``builder``: both are needed for this test
+to pass.) The table per folder is printed (``-s``).
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ import pytest
 
 from benchmarks.prism_suite import SUITE, run_suite, table
 
-OUT_OF_SCOPE = re.compile(r"\b(R|Rmin|Rmax|S)\s*(\{|=|<|>)|\b[EA]\s*\[")
+OUT_OF_SCOPE = re.compile(r"\b[EA]\s*\[")
 
 
 @pytest.fixture(scope="module")

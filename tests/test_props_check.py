@@ -175,11 +175,12 @@ label "a" = s=3; label "b" = s=2 | s=5;
 
 def test_not_supported_and_nested_operators():
     dice = read_prism(example_path("dice.pm"))
-    res = results(dice, 'R=? [ F s=7 ]; S=? [ s=7 ]; P=? [ F P>0.5 [ F s=7 ] ]; E [ F s=7 ]; '
-                        "P=? [ F s=7 ]")
-    assert [r.not_supported for r in res] == [True, True, True, True, False]
-    assert "rewards" in res[0].error and "P operator inside a path formula" in res[2].error
-    assert res[4].value == pytest.approx(1.0)
+    res = results(dice, 'P=? [ F P>0.5 [ F s=7 ] ]; E [ F s=7 ]; P=? [ F s=7 ]; '
+                        'R=? [ F s=7 ]')
+    assert [r.not_supported for r in res] == [True, True, False, False]
+    assert "P operator inside a path formula" in res[0].error and "quantifier E" in res[1].error
+    assert res[2].value == pytest.approx(1.0)
+    assert res[3].value == pytest.approx(11 / 3)   # rewards: tests/test_rewards.py
 
 
 # ------------------------------------------------------------------- solvers

@@ -119,11 +119,12 @@ def test_property_operators_and_filters():
     assert isinstance(e, ast.Binary) and isinstance(e.right, ast.ProbOp)
     assert one("P max=? [ F x=1 ]").query == "max=?"
     assert one("P<=0.1 [ F x=1 ]").query == "<="
-    for text, what in [('R{"r"}max=? [ F "a" ]', "rewards"), ("Rmin=? [ F x=1 ]", "rewards"),
-                       ('R=? [ C<=10 ]', "rewards"), ("S=? [ x=1 ]", "steady"),
-                       ('E [ F "a" ]', "quantifier E"), ('A [ G "a" ]', "quantifier A")]:
+    for text, what in [('E [ F "a" ]', "quantifier E"), ('A [ G "a" ]', "quantifier A")]:
         node = one(text)
         assert isinstance(node, ast.Unsupported) and what in node.what
+    # R and S are operators of their own (tests/test_props_rewards.py)
+    assert isinstance(one('R{"r"}max=? [ F "a" ]'), ast.RewardOp)
+    assert isinstance(one("S=? [ x=1 ]"), ast.LongRunOp)
     with pytest.raises(PrismError, match="unknown filter operator 'median'"):
         parse_properties("filter(median, P=? [ F x=1 ])")
 

@@ -18,6 +18,7 @@ inconsistency.
 from __future__ import annotations
 
 import argparse
+import math
 from typing import Any
 
 from ltlmdp.cli._common import Console, Outcome, load_model_arg
@@ -90,6 +91,8 @@ def _fmt(x: Any) -> str:
     if isinstance(x, int):
         return str(x)
     if isinstance(x, float):
+        if math.isinf(x):       # as PRISM prints it
+            return "Infinity" if x > 0 else "-Infinity"
         return f"{x:.12g}"
     if isinstance(x, list):
         return "[" + ", ".join(_fmt(v) for v in x) + "]"
@@ -107,9 +110,11 @@ def result_line(res) -> str:
     elif res.filter in ("forall", "exists") and res.states > 1:
         extra.append(f"{res.filter} over {res.states:,} states")
     if isinstance(res.value, bool) and res.bounds is not None:
-        extra.append(f"probability in [{res.bounds[0]:.12g}, {res.bounds[1]:.12g}]")
+        what = ("expected reward" if res.kind.startswith("R") else "expected time"
+                if res.kind.startswith("T") else "probability")
+        extra.append(f"{what} in [{_fmt(res.bounds[0])}, {_fmt(res.bounds[1])}]")
     elif res.bounds is not None and not res.bounds[0] == res.bounds[1] == res.value:
-        extra.append(f"bounds [{res.bounds[0]:.12g}, {res.bounds[1]:.12g}]")
+        extra.append(f"bounds [{_fmt(res.bounds[0])}, {_fmt(res.bounds[1])}]")
     if res.filter in ("print", "printall", "argmin", "argmax"):
         value = f"{len(res.value):,} states: " + ", ".join(
             _fmt(v) for v in res.value[:10]) + (" ..." if len(res.value) > 10 else "")

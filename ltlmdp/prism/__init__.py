@@ -103,7 +103,12 @@ def read_prism(path: str | os.PathLike[str], constants: Mapping[str, Any] | None
     """
     from ltlmdp.prism.builder import DEFAULT_STATE_LIMIT
 
+    from dataclasses import replace
+
     program = load_program(path, constants, name=name)
     stop = terminal(program) if terminal is not None else None
-    return build(program, deadlocks=deadlocks, progress=progress,
-                 limit=limit or DEFAULT_STATE_LIMIT, terminal=stop, rewards=rewards)[0]
+    model = build(program, deadlocks=deadlocks, progress=progress,
+                  limit=limit or DEFAULT_STATE_LIMIT, terminal=stop, rewards=rewards)[0]
+    if rewards and program.rewards:   # the declaration order (R{2} counts in it)
+        model = replace(model, reward_names=tuple(r.name for r in program.rewards))
+    return model

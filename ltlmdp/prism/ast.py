@@ -9,10 +9,13 @@ constant or formula), :class:`LabelRef` (``"name"``), :class:`Unary` (``-``, ``!
 :class:`Binary` (``+ - * / ^ < <= > >= = != & | => <=>``), :class:`Ite`
 (``c ? a : b``) and :class:`Call` (``min max floor ceil round pow mod log``).
 
-Property files add :class:`Temporal` (``X F G U W R`` with an optional step
+Property files add :class:`Temporal` (``X F G U W R`` with an optional step or reward
 :class:`TimeBound`), :class:`ProbOp` (``P=?``, ``Pmax=?``, ``P>=p`` ... around a path
-formula), :class:`FilterOp` (``filter(op, prop, states)``) and :class:`Unsupported`
-(``R``, ``S``, ``E``, ``A``: parsed, kept as their text).
+formula), :class:`RewardOp` (``R{"r"}max=?``, ``R>=r``, Storm's ``Tmin=?`` ... around a
+:class:`RewardPath`: ``F phi``, ``C``, ``C<=k``, ``I=k``, ``S``, the discounted forms),
+:class:`LongRunOp` (``S=? [ phi ]``, Storm's ``LRAmax=? [ phi ]``), :class:`FilterOp`
+(``filter(op, prop, states)``) and :class:`Unsupported` (``E``, ``A``: parsed, kept as
+their text).
 
 Declarations: :class:`ModelFile` holds the model type, :class:`Constant`,
 :class:`Formula`, :class:`Label`, global :class:`Variable` declarations,
@@ -23,12 +26,13 @@ Declarations: :class:`ModelFile` holds the model type, :class:`Constant`,
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import NamedTuple, Union
 
 __all__ = [
     "Pos", "Expr", "Literal", "Ident", "LabelRef", "Unary", "Binary", "Ite", "Call",
-    "TimeBound", "Temporal", "ProbOp", "FilterOp", "Unsupported",
+    "TimeBound", "Temporal", "ProbOp", "RewardOp", "RewardPath", "LongRunOp", "FilterOp",
+    "Unsupported",
     "FUNCTIONS", "BINARY_OPS", "INT_MIN", "INT_MAX", "INT_RANGE", "Constant", "Formula", "Label", "Variable", "Assignment",
     "Update", "Command", "Module", "RenamedModule", "RewardItem", "RewardStruct", "ModelFile",
     "identifiers", "substitute", "walk", "children", "rebuild",
@@ -165,23 +169,34 @@ class Call(Expr):
     pos: Pos | None = _pos()
 
 
+def _bound_text(v: Expr) -> str:
+    """A bound as written after ``<=``: plain for a name or a number, else parenthesised."""
+    text = _show(v)
+    plain = isinstance(v, (Ident, Literal)) and text[:1] not in "(-"
+    return text if plain else "(" + text + ")"
+
+
 @dataclass(frozen=True)
 class TimeBound:
-    """A step bound of a temporal operator: ``op`` is ``<= < >= > =`` (bound ``low``)
-    or ``[]`` (the interval ``[low, high]``)."""
+    """A bound of a temporal operator: ``op`` is ``<= < >= > =`` (bound ``low``) or
+    ``[]`` (the interval ``[low, high]``). A step bound, or with *rewarded* a bound on the
+    reward accumulated (Storm's ``F^{rew{"r"}<=d}``): *reward* names the structure (a
+    :class:`LabelRef` by name, another expression by index, None: the first one)."""
 
     op: str
     low: Expr
     high: Expr | None = None
     pos: Pos | None = _pos()
+    reward: Expr | None = None
+    rewarded: bool = False
 
     def __str__(self) -> str:
+        if self.rewarded:
+            ref = "" if self.reward is None else "{" + _show(self.reward) + "}"
+            return f"^{{rew{ref}{self.op}{_show(self.low)}}}"
         if self.op == "[]":
             return f"[{_show(self.low)},{_show(self.high)}]"  # type: ignore[arg-type]
-        v = self.low
-        text = _show(v)
-        plain = isinstance(v, (Ident, Literal)) and text[:1] not in "(-"
-        return f"{self.op}{text if plain else '(' + text + ')'}"
+        return f"{self.op}{_bound_text(self.low)}"
 
 
 @dataclass(frozen=True)
@@ -206,6 +221,49 @@ class ProbOp(Expr):
     query: str
     bound: Expr | None
     path: Expr
+    pos: Pos | None = _pos()
+
+
+@dataclass(frozen=True)
+class RewardPath(Expr):
+    """The reward formula inside ``R[...]``: *op* ``"F"`` (the reward accumulated until
+    *target* holds), ``"C"`` (total; with *steps* ``k`` cumulative ``C<=k``; with
+    *discount* ``g`` discounted, ``Cdiscount=g`` / ``C<=k discount=g``), ``"I"`` (the
+    state reward at step *steps*, ``I=k``) or ``"S"`` (long-run average, also written
+    ``LRA`` and ``MP``)."""
+
+    op: str
+    target: Expr | None = None
+    steps: Expr | None = None
+    discount: Expr | None = None
+    pos: Pos | None = _pos()
+
+
+@dataclass(frozen=True)
+class RewardOp(Expr):
+    """``R`` around a :class:`RewardPath` (or Storm's ``T``: *op* ``"T"``, the expected
+    number of steps of ``F phi``): *query* as for :class:`ProbOp` (``"=?"``, ``"min=?"``,
+    ``"max=?"`` or a relation with *bound*); *reward* names the reward structure (a
+    :class:`LabelRef` by name, another expression by index, None: the first one)."""
+
+    query: str
+    bound: Expr | None
+    path: RewardPath
+    reward: Expr | None = None
+    op: str = "R"
+    pos: Pos | None = _pos()
+
+
+@dataclass(frozen=True)
+class LongRunOp(Expr):
+    """The long-run (steady-state) probability of a state formula: PRISM's ``S=?`` /
+    ``S~p`` (*op* ``"S"``) or Storm's ``LRA=?``, ``LRAmin=?``, ``LRAmax=?`` (*op*
+    ``"LRA"``); *query* and *bound* as for :class:`ProbOp`."""
+
+    query: str
+    bound: Expr | None
+    operand: Expr
+    op: str = "S"
     pos: Pos | None = _pos()
 
 
@@ -240,6 +298,13 @@ def _literal_text(v: int | float | bool) -> str:
     if r in ("inf", "-inf", "nan"):
         return {"inf": "(1/0)", "-inf": "(-1/0)", "nan": "(0/0)"}[r]
     return r
+
+
+def _head(word: str, query: str, bound: Expr | None) -> str:
+    """``P=?``, ``Pmax=?``, ``P>=0.5``, ``R{"r"}min=?``, ... (*word* with its reward index)."""
+    if query in ("=?", "min=?", "max=?"):
+        return word + query
+    return f"{word}{query}{_show(bound)}"  # type: ignore[arg-type]
 
 
 def _show(e: Expr) -> str:
@@ -278,16 +343,35 @@ def _show(e: Expr) -> str:
         return (f"{wrap(a, a.precedence >= _TEMPORAL_UNARY)} {e.op}{b} "
                 f"{wrap(c, c.precedence >= _TEMPORAL_UNARY)}")
     if isinstance(e, ProbOp):
-        head = {"=?": "P=?", "min=?": "Pmin=?", "max=?": "Pmax=?"}.get(e.query)
-        if head is None:
-            head = f"P{e.query}{_show(e.bound)}"  # type: ignore[arg-type]
-        return f"{head} [ {_show(e.path)} ]"
+        return f"{_head('P', e.query, e.bound)} [ {_show(e.path)} ]"
+    if isinstance(e, RewardOp):
+        ref = "" if e.reward is None else "{" + _show(e.reward) + "}"
+        return f"{_head(e.op + ref, e.query, e.bound)} [ {_show(e.path)} ]"
+    if isinstance(e, RewardPath):
+        if e.op == "F":
+            return f"F {_show(e.target)}"  # type: ignore[arg-type]
+        if e.op == "C":
+            text = "C" if e.steps is None else f"C<={_bound_text(e.steps)}"
+            if e.discount is not None:
+                text += ("discount=" if e.steps is None else " discount=") + _show(e.discount)
+            return text
+        if e.op == "I":
+            return f"I={_bound_text(e.steps)}"  # type: ignore[arg-type]
+        return e.op
+    if isinstance(e, LongRunOp):
+        return f"{_head(e.op, e.query, e.bound)} [ {_show(e.operand)} ]"
     if isinstance(e, FilterOp):
         rest = "" if e.states is None else f", {_show(e.states)}"
         return f"filter({e.op}, {_show(e.operand)}{rest})"
     if isinstance(e, Unsupported):
         return f"<{e.what}>"
     raise TypeError(f"not an expression: {e!r}")
+
+
+def _index(ref: Expr | None) -> Expr | None:
+    """A reward structure given by index (an expression over constants) is a child; one
+    given by name (a :class:`LabelRef`, which is no label) is not."""
+    return None if ref is None or isinstance(ref, LabelRef) else ref
 
 
 def children(e: Expr) -> tuple[Expr, ...]:
@@ -301,9 +385,17 @@ def children(e: Expr) -> tuple[Expr, ...]:
         return e.args
     if isinstance(e, Temporal):
         b = e.bound
-        return e.operands + (() if b is None else (b.low,) if b.high is None else (b.low, b.high))
+        if b is None:
+            return e.operands
+        return e.operands + tuple(x for x in (b.low, b.high, _index(b.reward)) if x is not None)
     if isinstance(e, ProbOp):
         return (e.path,) if e.bound is None else (e.path, e.bound)
+    if isinstance(e, RewardOp):
+        return tuple(x for x in (e.path, e.bound, _index(e.reward)) if x is not None)
+    if isinstance(e, RewardPath):
+        return tuple(x for x in (e.target, e.steps, e.discount) if x is not None)
+    if isinstance(e, LongRunOp):
+        return (e.operand,) if e.bound is None else (e.operand, e.bound)
     if isinstance(e, FilterOp):
         return (e.operand,) if e.states is None else (e.operand, e.states)
     return ()
@@ -337,10 +429,22 @@ def rebuild(e: Expr, kids: tuple[Expr, ...]) -> Expr:
         k = len(e.operands)
         b = e.bound
         if b is not None:
-            b = TimeBound(b.op, kids[k], kids[k + 1] if b.high is not None else None, b.pos)
+            rest = iter(kids[k:])
+            b = replace(b, low=next(rest), high=next(rest) if b.high is not None else None,
+                        reward=next(rest) if _index(b.reward) is not None else b.reward)
         return Temporal(e.op, tuple(kids[:k]), b, e.pos)
     if isinstance(e, ProbOp):
         return ProbOp(e.query, kids[1] if e.bound is not None else None, kids[0], e.pos)
+    if isinstance(e, RewardOp):
+        rest = iter(kids[1:])
+        return replace(e, path=kids[0], bound=next(rest) if e.bound is not None else None,
+                       reward=next(rest) if _index(e.reward) is not None else e.reward)
+    if isinstance(e, RewardPath):
+        it = iter(kids)
+        return replace(e, **{f: next(it) for f in ("target", "steps", "discount")
+                             if getattr(e, f) is not None})
+    if isinstance(e, LongRunOp):
+        return replace(e, operand=kids[0], bound=kids[1] if e.bound is not None else None)
     if isinstance(e, FilterOp):
         return FilterOp(e.op, kids[0], kids[1] if e.states is not None else None, e.invisible, e.pos)
     return e

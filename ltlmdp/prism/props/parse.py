@@ -12,8 +12,8 @@ precedence; in PRISM ``G F a & b`` is ``G F (a & b)``).
 - :func:`write_parser_tables` -- rewrite the parser's tables after ``prism.lark`` changed
 
 A new property operator starts here: its rule in ``prism.lark`` (beside ``prob_op``,
-``reward_op``), and its method of :class:`_PropsToAst` making its node of
-:mod:`ltlmdp.prism.ast`.
+``reward_op``, ``time_op``, ``steady_op``, ``lra_op``), and its method of
+:class:`_PropsToAst` making its node of :mod:`ltlmdp.prism.ast`.
 """
 
 from __future__ import annotations
@@ -141,9 +141,9 @@ class _PropsToAst(_ToAst):
         states, *words = items
         return (states, [str(w) for w in words])
 
-    def prob_op(self, items):
-        (query, bound, pos), path, flt = items
-        op = ast.ProbOp(query, bound, path, pos)
+    @staticmethod
+    def _filtered(op: ast.Expr, bound, flt, pos) -> ast.Expr:
+        """*op*, inside the invisible filter of ``[... {states}{min}{max}]`` if written."""
         if flt is None:
             return op
         states, words = flt
@@ -154,6 +154,91 @@ class _PropsToAst(_ToAst):
             fop = "range" if mn and mx else "min" if mn else "max" if mx else "first"
         return ast.FilterOp(fop, op, states, True, pos)
 
+    def prob_op(self, items):
+        (query, bound, pos), path, flt = items
+        return self._filtered(ast.ProbOp(query, bound, path, pos), bound, flt, pos)
+
+    # R{"name"}max=? [ ... ]: heads give (query, bound, reward structure, position)
+    def reward_index(self, items):
+        return items[0]
+
+    def rhead_query(self, items):
+        return ("=?", None, items[1], _p(items[0]))
+
+    def rhead_minmax(self, items):
+        word = str(items[2])
+        return ("min=?" if word == "min" else "max=?", None, items[1], _p(items[0]))
+
+    def rhead_word(self, items):
+        return ("min=?" if str(items[0]).endswith("min") else "max=?", None, None, _p(items[0]))
+
+    def rhead_bound(self, items):
+        return (str(items[2]), items[3], items[1], _p(items[0]))
+
+    def rb_total(self, items):
+        return ast.RewardPath("C", pos=_p(items[0]))
+
+    def rb_cumulative(self, items):
+        return ast.RewardPath("C", steps=items[1], pos=_p(items[0]))
+
+    def rb_cumulative_discount(self, items):
+        return ast.RewardPath("C", steps=items[1], discount=items[3], pos=_p(items[0]))
+
+    def rb_discount(self, items):
+        return ast.RewardPath("C", discount=items[-1], pos=_p(items[0]))
+
+    def rb_instant(self, items):
+        return ast.RewardPath("I", steps=items[1], pos=_p(items[0]))
+
+    def rb_reach(self, items):
+        return ast.RewardPath("F", target=items[1], pos=_p(items[0]))
+
+    def rb_longrun(self, items):
+        return ast.RewardPath("S", pos=_p(items[0]))
+
+    def reward_op(self, items):
+        (query, bound, ref, pos), body, flt = items
+        op = ast.RewardOp(query, bound, body, reward=ref, op="R", pos=pos)
+        return self._filtered(op, bound, flt, pos)
+
+    def time_head(self, items):
+        word = str(items[0])
+        query = "min=?" if word.endswith("min") else "max=?" if word.endswith("max") else "=?"
+        return (query, _p(items[0]))
+
+    def time_op(self, items):
+        (query, pos), tok, path, flt = items
+        op = ast.RewardOp(query, None, ast.RewardPath("F", target=path, pos=_p(tok)), op="T",
+                          pos=pos)
+        return self._filtered(op, None, flt, pos)
+
+    def steady_op(self, items):
+        (query, bound, pos), operand, flt = items
+        return self._filtered(ast.LongRunOp(query, bound, operand, op="S", pos=pos), bound, flt,
+                              pos)
+
+    def lra_head(self, items):
+        word = str(items[0])
+        query = "min=?" if word.endswith("min") else "max=?" if word.endswith("max") else "=?"
+        return (query, None, _p(items[0]))
+
+    def lra_op(self, items):
+        (query, bound, pos), operand, flt = items
+        return self._filtered(ast.LongRunOp(query, bound, operand, op="LRA", pos=pos), bound,
+                              flt, pos)
+
+    # Storm's F^{rew{"r"}<=d}: a bound on the reward accumulated; F^{steps<=k}: a step bound
+    def storm_bound(self, items):
+        return items[0]
+
+    def reward_bound(self, items):
+        tok, ref, op, value = items
+        return ast.TimeBound(str(op), value, None, _p(tok), reward=ref, rewarded=True)
+
+    def steps_bound(self, items):
+        _tok, op, value = items
+        return ast.TimeBound(str(op), value, None, _p(_tok))
+
     def filter_op(self, items):
         tok, name, operand, states = items
         op = _FILTER_SYMBOLS.get(str(name), str(name))
@@ -162,22 +247,21 @@ class _PropsToAst(_ToAst):
                         f"{', '.join(FILTER_OPS)})", _p(name))
         return ast.FilterOp(op, operand, states, False, _p(tok))
 
+    def multi_op(self, items):
+        tok, *objectives = items
+        if len(objectives) == 1:
+            return objectives[0]
+        return ast.Unsupported("multi-objective queries (multi with several objectives)",
+                               "double", _p(tok))
+
     def _unsupported(what, typ):  # noqa: N805
         def rule(self, items):
             return ast.Unsupported(what, typ, _p(items))
         return rule
 
-    reward_op = _unsupported("rewards (R)", "double")
-    steady_op = _unsupported("steady-state probabilities (S)", "double")
     exists_op = _unsupported("the path quantifier E", "bool")
     forall_op = _unsupported("the path quantifier A", "bool")
     del _unsupported
-
-    def reward_head(self, items):
-        return items
-
-    def reward_body(self, items):
-        return items
 
     @lark.v_args(meta=True)
     def property(self, meta, items):

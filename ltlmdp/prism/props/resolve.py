@@ -7,9 +7,11 @@
 - :func:`bound_interval` -- ``(low, high)`` of a resolved step-bounded operator
 
 A new operator is prepared here (its bounds evaluated and checked as :func:`_prepare`
-does for ``P``'s), named for output in :func:`_kind`, and, if the checker cannot
-evaluate it yet where it stands (a ``P`` nested inside a path formula, say), refused in
-:func:`_prepare_path` as not supported.
+does for ``P``'s, ``R``'s and ``S``'s), named for output in :func:`_kind`, and, if the
+checker cannot evaluate it yet where it stands (a ``P`` nested inside a path formula,
+say), refused in :func:`_prepare_path` as not supported. Reward structures are named
+by :meth:`~ltlmdp.prism.props.scope.Scope.reward_structure`: a prepared ``R`` operator
+or reward bound holds the structure's name as a :class:`~ltlmdp.prism.ast.LabelRef`.
 """
 
 from __future__ import annotations
@@ -58,7 +60,8 @@ def _single_valued(e: ast.Expr) -> bool:
         return FILTER_OPS[e.op]
     if isinstance(e, ast.Literal):
         return True
-    if isinstance(e, (ast.Ident, ast.LabelRef, ast.ProbOp, ast.Unsupported, ast.Temporal)):
+    if isinstance(e, (ast.Ident, ast.LabelRef, ast.ProbOp, ast.RewardOp, ast.LongRunOp,
+                      ast.Unsupported, ast.Temporal)):
         return False
     kids = ast.children(e)
     return bool(kids) and all(_single_valued(k) for k in kids)
@@ -73,11 +76,14 @@ def _kind(e: ast.Expr) -> str:
         if e.query in ("min=?", "max=?"):
             return "Pmin" if e.query == "min=?" else "Pmax"
         return f"P{e.query}{str(e.bound).replace(' ', '')}"
+    if isinstance(e, (ast.RewardOp, ast.LongRunOp)):
+        if e.query in ("=?", "min=?", "max=?"):
+            return e.op + e.query[:-2]
+        return f"{e.op}{e.query}{str(e.bound).replace(' ', '')}"
     if isinstance(e, ast.FilterOp):
         return f"filter({e.op})"
     if isinstance(e, ast.Unsupported):
-        return {"rewards (R)": "R", "steady-state probabilities (S)": "S",
-                "the path quantifier E": "E", "the path quantifier A": "A"}.get(e.what, e.what)
+        return {"the path quantifier E": "E", "the path quantifier A": "A"}.get(e.what, e.what)
     return "expression"
 
 
@@ -152,7 +158,26 @@ def _prepare(e: ast.Expr, scope: Scope) -> ast.Expr:
             if not 0.0 <= v <= 1.0:
                 raise PropertyError(f"the probability bound {v!r} of P{e.query} is not in [0, 1]")
             bound = ast.Literal(v, e.bound.pos)
-        return ast.ProbOp(e.query, bound, _prepare_path(e.path, scope), e.pos)
+        path = _prepare_path(e.path, scope)
+        _reward_bounds_alone(path)
+        return ast.ProbOp(e.query, bound, path, e.pos)
+    if isinstance(e, ast.RewardOp):
+        where = _kind(e)
+        bound = None if e.bound is None else ast.Literal(_number(e.bound, f"the reward bound of "
+                                                                           f"{where}"), e.bound.pos)
+        ref = None if e.op == "T" else ast.LabelRef(scope.reward_structure(e.reward, where),
+                                                    getattr(e.reward, "pos", None) or e.pos)
+        return ast.RewardOp(e.query, bound, _prepare_reward_path(e.path, scope, where), ref,
+                            e.op, e.pos)
+    if isinstance(e, ast.LongRunOp):
+        bound = None
+        if e.bound is not None:
+            v = _number(e.bound, f"the probability bound of {_kind(e)}")
+            if not 0.0 <= v <= 1.0:
+                raise PropertyError(f"the probability bound {v!r} of {e.op}{e.query} is not in "
+                                    "[0, 1]")
+            bound = ast.Literal(v, e.bound.pos)
+        return ast.LongRunOp(e.query, bound, _prepare(e.operand, scope), e.op, e.pos)
     if isinstance(e, ast.Temporal):
         raise PropertyError("a temporal operator outside P[...]")
     if is_propositional(e):
@@ -164,6 +189,69 @@ def _prepare(e: ast.Expr, scope: Scope) -> ast.Expr:
     if not kids:
         return e
     return ast.rebuild(e, tuple(_prepare(k, scope) for k in kids))
+
+
+def _number(e: ast.Expr, what: str) -> float:
+    """The value of the constant expression *e* (a bound, a discount factor) as a float."""
+    try:
+        v = fold(e)
+    except EvalError as exc:
+        raise PropertyError(exc.message) from None
+    if not isinstance(v, ast.Literal) or isinstance(v.value, bool):
+        raise PropertyError(f"{what} ({str(e)!r}) must be a constant number")
+    return float(v.value)
+
+
+def _prepare_reward_path(p: ast.RewardPath, scope: Scope, where: str) -> ast.RewardPath:
+    """The reward formula of an ``R`` or ``T`` operator with its target prepared (a state
+    formula, which may hold operators of its own), its step bound an int literal and
+    its discount factor a float literal in (0, 1)."""
+    if p.op == "F":
+        if _bare_temporal(p.target):
+            raise PropertyError(f"{where} [ F ... ] of a path formula (co-safe LTL rewards): only "
+                                "F of a state formula is supported", not_supported=True)
+        return ast.RewardPath("F", target=_prepare(p.target, scope), pos=p.pos)
+    steps = None
+    if p.steps is not None:
+        text = f"{where} [ {p.op}{'<=' if p.op == 'C' else '='}{p.steps} ]"
+        k = _bound_int(p.steps, text)
+        if k < 0:
+            raise PropertyError(f"the step bound of {text} is negative")
+        steps = ast.Literal(k, p.steps.pos)
+    discount = None
+    if p.discount is not None:
+        g = _number(p.discount, f"the discount factor of {where}")
+        if not 0.0 < g < 1.0:
+            raise PropertyError(f"the discount factor {g!r} of {where} is not in the open "
+                                "interval (0, 1)")
+        discount = ast.Literal(g, p.discount.pos)
+    return ast.RewardPath(p.op, None, steps, discount, p.pos)
+
+
+def _bare_temporal(e: ast.Expr) -> bool:
+    """Whether *e* has a temporal operator outside the operators nested in it (then it is
+    a path formula, not a state formula)."""
+    if isinstance(e, ast.Temporal):
+        return True
+    if isinstance(e, (ast.ProbOp, ast.RewardOp, ast.LongRunOp, ast.FilterOp)):
+        return False
+    return any(_bare_temporal(k) for k in ast.children(e))
+
+
+def _reward_bounds_alone(path: ast.Expr) -> None:
+    """A reward-bounded ``F`` or ``U`` may be the whole path formula (or its negation),
+    nothing else (Storm's scope): refused as not supported elsewhere."""
+    top = path
+    while isinstance(top, ast.Unary) and top.op == "!":
+        top = top.operand
+    for n in ast.walk(path):
+        if isinstance(n, ast.Temporal) and n.bound is not None and n.bound.rewarded:
+            if n.op not in ("F", "U"):
+                raise PropertyError(f"a reward bound on {n.op} (only F and U take one)",
+                                    not_supported=True)
+            if n is not top or not all(is_propositional(x) for x in n.operands):
+                raise PropertyError("a reward-bounded operator inside a larger path formula",
+                                    not_supported=True)
 
 
 def _bound_int(e: ast.Expr, what: str) -> int:
@@ -190,6 +278,13 @@ def _prepare_path(e: ast.Expr, scope: Scope) -> ast.Expr:
         b = e.bound
         if b is None:
             return ast.Temporal(e.op, operands, None, e.pos)
+        if b.rewarded:
+            where = f"{e.op}{b}"
+            name = scope.reward_structure(b.reward, where)
+            value = _number(b.low, f"the reward bound of {where}")
+            return ast.Temporal(e.op, operands, ast.TimeBound(
+                b.op, ast.Literal(value, b.low.pos), None, b.pos,
+                ast.LabelRef(name, getattr(b.reward, "pos", None) or b.pos), True), e.pos)
         if e.op == "X":
             raise PropertyError("X takes no step bound (a bound on X is not defined for "
                                 "discrete-time models)")
@@ -214,6 +309,8 @@ def _prepare_path(e: ast.Expr, scope: Scope) -> ast.Expr:
             raise PropertyError(exc.message) from None
     if isinstance(e, ast.ProbOp):
         raise PropertyError("a P operator inside a path formula", not_supported=True)
+    if isinstance(e, (ast.RewardOp, ast.LongRunOp)):
+        raise PropertyError(f"an {e.op} operator inside a path formula", not_supported=True)
     if isinstance(e, (ast.FilterOp, ast.Unsupported)):
         what = e.what if isinstance(e, ast.Unsupported) else "a filter"
         raise PropertyError(f"{what} inside a path formula", not_supported=True)
@@ -225,9 +322,10 @@ def _prepare_path(e: ast.Expr, scope: Scope) -> ast.Expr:
 
 
 def bound_interval(t: ast.Temporal) -> tuple[int, int | None] | None:
-    """``(low, high)`` of a prepared step-bounded operator (high None: no upper bound)."""
+    """``(low, high)`` of a prepared step-bounded operator (high None: no upper bound;
+    None for no step bound, and for a reward bound)."""
     b = t.bound
-    if b is None:
+    if b is None or b.rewarded:
         return None
     lo = int(b.low.value)  # type: ignore[attr-defined]
     return lo, (None if b.high is None else int(b.high.value))  # type: ignore[attr-defined]

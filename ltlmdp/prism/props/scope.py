@@ -7,8 +7,9 @@ and of the property file.
   their pass (:mod:`ltlmdp.prism.passes.formulas`); :meth:`Scope.expand` replaces names
   by what they stand for
 
-A new kind of name a property may use (reward structures for ``R{"name"}``, say) is
-declared here, beside the labels.
+Reward structures (``R{"name"}``, ``R{2}``, ``F^{rew{"name"}<=d}``) are the model's, in
+their order of declaration: :meth:`Scope.reward_structure` names the one a property
+means, or says why none fits (that property's :class:`~ltlmdp.errors.PropertyError`).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from ltlmdp.errors import PrismError
+from ltlmdp.errors import PrismError, PropertyError
 from ltlmdp.prism import ast
 from ltlmdp.prism.parser import error_at
 from ltlmdp.prism.passes import constants as constant_table
@@ -33,8 +34,10 @@ class Scope:
 
     def __init__(self, pfile: PropertyFile, given: Mapping[str, Any], *,
                  var_types: Mapping[str, str], labels: set[str], consts: Mapping[str, Any],
-                 formulas: Mapping[str, ast.Expr], has_valuations: bool) -> None:
+                 formulas: Mapping[str, ast.Expr], has_valuations: bool,
+                 rewards: tuple[str, ...] = ()) -> None:
         self.source = pfile.source
+        self.rewards = tuple(rewards)
         self.text = pfile.text
         self.var_types = dict(var_types)
         self.model_labels = set(labels) | {"init"}
@@ -74,14 +77,15 @@ class Scope:
             consts, formulas = definitions(model)
         return cls(pfile, given, var_types=var_types, labels=set(model.labels),
                    consts={k: v.value for k, v in consts.items()}, formulas=formulas,
-                   has_valuations=val is not None)
+                   has_valuations=val is not None, rewards=model.reward_structures)
 
     @classmethod
     def of_program(cls, program, pfile: PropertyFile, given: Mapping[str, Any]) -> "Scope":
         """The scope of a checked program (before it is built)."""
         return cls(pfile, given, var_types=program.var_types,
                    labels=set(program.labels) | {"deadlock"}, consts=program.constants,
-                   formulas=program.formulas, has_valuations=True)
+                   formulas=program.formulas, has_valuations=True,
+                   rewards=tuple(r.name for r in program.rewards))
 
     def fail(self, message: str, pos: ast.Pos | None) -> PrismError:
         """The error at *pos* of the property file."""
@@ -130,3 +134,38 @@ class Scope:
                                 f"{', '.join(known)})", node.pos)
             return None
         return ast.substitute(e, leaf)
+
+    def reward_structure(self, ref: ast.Expr | None, where: str) -> str:
+        """The name of the reward structure *ref* means (a :class:`~ltlmdp.prism.ast.LabelRef`
+        by name, an int expression by index from 1, None: the first one); *where* names the
+        operator in messages. A name the model lacks, an index out of range or a model
+        without reward structures is a :class:`~ltlmdp.errors.PropertyError`."""
+        from ltlmdp.prism.compile import EvalError, fold
+
+        have = self.rewards
+        listed = ", ".join(f'"{r}"' for r in have)
+        if not have:
+            raise PropertyError(f"{where}: the model has no reward structures (expected a "
+                                "rewards ... endrewards block)")
+        if ref is None:
+            return have[0]
+        if isinstance(ref, ast.LabelRef):
+            if ref.name not in have:
+                raise PropertyError(f'{where}: the model has no reward structure "{ref.name}"'
+                                    f"{did_you_mean(ref.name, have)} (its reward structures: "
+                                    f"{listed})")
+            return ref.name
+        try:
+            v = fold(self.expand(ref))
+        except (EvalError, PrismError) as exc:
+            raise PropertyError(f"{where}: the reward structure index {str(ref)!r}: "
+                                f"{getattr(exc, 'message', exc)}") from None
+        if not isinstance(v, ast.Literal) or isinstance(v.value, bool) or not float(
+                v.value).is_integer():
+            raise PropertyError(f"{where}: the reward structure index {str(ref)!r} is not an "
+                                "integer constant (expected a name in quotes or an index from 1)")
+        i = int(v.value)
+        if not 1 <= i <= len(have):
+            raise PropertyError(f"{where}: reward structure index {i} is out of range (the model "
+                                f"has {len(have)}: {listed})")
+        return have[i - 1]

@@ -29,9 +29,10 @@ def terminal_for(pfile: PropertyFile, constants: Mapping[str, Any] | None = None
 
     Only properties whose value at the initial states depends on nothing after such a
     state qualify: a ``P`` operator (with the default filter, or a filter over
-    ``"init"``) around ``F b``, ``a U b`` (unbounded or with lower bound 0) or ``G a``
-    of state formulas; the states are then ``b | !a`` (``!a`` for ``G``), and for
-    several properties the states where all of them are decided. Anything else, or a
+    ``"init"``) around ``F b``, ``a U b`` (unbounded, with lower bound 0, or with a
+    reward bound ``<=``/``<``) or ``G a`` of state formulas, and an ``R`` or ``T``
+    operator around ``F b``; the states are then ``b | !a`` (``!a`` for ``G``, ``b`` for
+    ``R`` and ``T``), and for several properties the states where all of them are decided. Anything else, or a
     name this cannot resolve on the program (the resolution on the built model reports
     it), gives None: the whole model is built.
     """
@@ -63,6 +64,8 @@ def _decided(e: ast.Expr, scope: Scope, program) -> ast.Expr:
                                                 and e.states.name == "init"):
             raise _NoCut
         e = e.operand
+    if isinstance(e, ast.RewardOp) and e.path.op == "F" and is_propositional(e.path.target):
+        return _on_program(e.path.target, scope, program)   # R, T of F b: b decides
     if not isinstance(e, ast.ProbOp):
         raise _NoCut
     path = e.path

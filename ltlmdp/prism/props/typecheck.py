@@ -11,7 +11,7 @@ formulas inside ``P[...]``.
 The expression language's own rules are :func:`ltlmdp.prism.compile.typecheck`; this
 module adds the property operators on top of them. A new operator gets its type in
 :func:`type_of` (``R=?`` a double, ``R~r`` a Boolean, ``E``/``A`` Booleans) and, if it
-is a path operator, its rule in :func:`check_path` (a reward bound on ``F``).
+is a path operator, its rule in :func:`check_path`.
 """
 
 from __future__ import annotations
@@ -24,7 +24,8 @@ from ltlmdp.prism.compile import ExprTypeError, typecheck
 __all__ = ["is_propositional", "type_of", "check_path", "PROPERTY_NODES"]
 
 #: the nodes of property operators (none of them is a plain expression)
-PROPERTY_NODES = (ast.ProbOp, ast.FilterOp, ast.Unsupported, ast.Temporal)
+PROPERTY_NODES = (ast.ProbOp, ast.RewardOp, ast.RewardPath, ast.LongRunOp, ast.FilterOp,
+                  ast.Unsupported, ast.Temporal)
 
 
 def is_propositional(e: ast.Expr) -> bool:
@@ -40,6 +41,25 @@ def type_of(e: ast.Expr, var_types: Mapping[str, str], fail) -> str:
             raise fail(f"the probability bound of P{e.query} must be a number, but "
                        f"{str(e.bound)!r} is a Boolean", e.bound.pos or e.pos)
         check_path(e.path, var_types, fail)
+        return "double" if e.bound is None else "bool"
+    if isinstance(e, ast.RewardOp):
+        word = f"{e.op}{e.query}" if e.bound is None else f"{e.op}{e.query}{e.bound}"
+        if e.bound is not None and type_of(e.bound, var_types, fail) == "bool":
+            raise fail(f"the reward bound of {word} must be a number, but {str(e.bound)!r} is a "
+                       "Boolean", e.bound.pos or e.pos)
+        if e.reward is not None and not isinstance(e.reward, ast.LabelRef) and type_of(
+                e.reward, var_types, fail) == "bool":
+            raise fail(f"the reward structure of {e.op}{{{e.reward}}} must be a name in quotes or "
+                       "an index, not a Boolean", e.reward.pos or e.pos)
+        _check_reward_path(e.path, var_types, fail)
+        return "double" if e.bound is None else "bool"
+    if isinstance(e, ast.LongRunOp):
+        if e.bound is not None and type_of(e.bound, var_types, fail) == "bool":
+            raise fail(f"the probability bound of {e.op}{e.query} must be a number, but "
+                       f"{str(e.bound)!r} is a Boolean", e.bound.pos or e.pos)
+        if type_of(e.operand, var_types, fail) != "bool":
+            raise fail(f"{str(e.operand)!r} in {e.op}[...] must be a Boolean state formula, but it "
+                       "is a number", e.operand.pos or e.pos)
         return "double" if e.bound is None else "bool"
     if isinstance(e, ast.Unsupported):
         return e.type
@@ -94,15 +114,26 @@ def type_of(e: ast.Expr, var_types: Mapping[str, str], fail) -> str:
         raise fail(exc.message, exc.pos or e.pos) from None
 
 
+def _check_reward_path(e: ast.RewardPath, var_types: Mapping[str, str], fail) -> None:
+    """The target of ``F`` is a Boolean state formula; steps and discounts are numbers."""
+    if e.op == "F":
+        check_path(e.target, var_types, fail)   # (a temporal target is refused later)
+    for x, what in ((e.steps, "step bound"), (e.discount, "discount factor")):
+        if x is not None and type_of(x, var_types, fail) == "bool":
+            raise fail(f"the {what} {str(x)!r} of {e.op} must be a number", x.pos or e.pos)
+
+
 def check_path(e: ast.Expr, var_types: Mapping[str, str], fail) -> None:
-    """Every state formula of the path formula *e* is Boolean; step bounds are numbers."""
+    """Every state formula of the path formula *e* is Boolean; step and reward bounds are
+    numbers."""
     if isinstance(e, ast.Temporal):
         for x in e.operands:
             check_path(x, var_types, fail)
         if e.bound is not None:
+            what = "reward bound" if e.bound.rewarded else "step bound"
             for x in (e.bound.low, e.bound.high):
                 if x is not None and type_of(x, var_types, fail) == "bool":
-                    raise fail(f"the step bound {str(x)!r} of {e.op} must be a number", x.pos or e.pos)
+                    raise fail(f"the {what} {str(x)!r} of {e.op} must be a number", x.pos or e.pos)
         return
     if isinstance(e, (ast.Unary, ast.Binary)) and not is_propositional(e) and (
             (isinstance(e, ast.Unary) and e.op == "!") or (isinstance(e, ast.Binary) and e.op in (

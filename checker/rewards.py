@@ -1,0 +1,481 @@
+"""Expected rewards: the reward accumulated until a set is reached, in total, within k
+steps and at step k, and the expected number of steps; the maximum and the minimum over
+schedulers, on MDPs and Markov chains, as PRISM and Storm define them.
+
+A reward is collected per step: the state reward of the state left plus the action
+reward of the choice taken (:func:`choice_rewards`; PRISM's sum of state and transition
+rewards). Every function takes one non-negative reward per choice (the instantaneous
+reward takes state rewards, which may be negative) and returns a :class:`RewardResult`
+with a value and sound bounds per state; ``inf`` is a value.
+
+The unbounded objectives are computed as probabilities are (:mod:`checker.reach`):
+
+1. **Graph precomputation** (:mod:`checker.graph`, exact): the states of infinite value,
+   the states of value 0, the states to solve (the "maybe" states) and the choices they
+   may use;
+
+   - *reachability reward* ``F T`` (:func:`reachability_reward`), PRISM's definition:
+     infinite where ``T`` is not reached with probability 1 under the optimising
+     scheduler -- for the maximum outside prob1A (some scheduler misses ``T``), for the
+     minimum outside prob1E (no scheduler reaches it surely); a minimising scheduler
+     uses only choices that stay in prob1E. ``T`` has value 0.
+   - *total reward* ``C`` (:func:`total_reward`): a Markov chain's value is infinite
+     where a bottom SCC with a positive reward can be reached, and 0 in the other bottom
+     SCCs; the maximum is infinite where an end component with a positive reward inside
+     it can be reached (a scheduler stays there and collects it forever); the minimum is
+     finite on prob1E of the end components made of zero-reward choices (there it can
+     stay for free), which have value 0.
+   - *expected time* (:func:`expected_time`): the reachability reward of 1 per step.
+
+2. **End components of zero reward**, where the least fixpoint from 0 is not the value:
+   a minimiser of ``F T`` may not stay in one (it would miss ``T``), a maximiser of
+   ``C`` may stop in one (and collect nothing more). Each such maximal end component is
+   collapsed into one state of a quotient model (Storm's "eliminate end components"):
+   its internal zero-reward choices are dropped, the choices leaving it kept, and, for
+   the total reward's maximum, a "stop" choice of reward 0 added. The quotient has no
+   end component of zero reward (a minimiser) or none at all (a maximiser), so the
+   value is the unique fixpoint of its Bellman operator among proper policies.
+
+3. **The numeric core of the reachability engine** on the quotient, the system
+   ``x = opt_c (b_c + P_c x)`` (:class:`checker.reach._System`) with the rewards in
+   ``b`` (scaled by a power of two to a largest reward of 1): policy iteration
+   (:func:`checker.reach._iterate`, improvements relative to the values) from a proper
+   policy (each state a choice that moves closer to the exit in the graph), then the
+   certification of :func:`checker.reach._certify` with the bound range ``[0, inf)``:
+   ``v - δ`` and ``v + δ`` checked as sub- and super-fixpoints for a δ relative to the
+   largest value, or, when that cannot be tight, for δ proportional to the policy's
+   expected number of steps from each state (one more solve), which makes the checks
+   of every row equally tight however far the values spread (expected times of 10^30
+   beside 1).
+
+The step-bounded objectives (:func:`cumulative_reward` ``C<=k``, also discounted,
+:func:`instantaneous_reward` ``I=k``) are exactly ``k`` steps of vectorised value
+iteration, with a bound on their rounding.
+
+No Python loop runs over states: the loops are over policy-iteration and value-iteration
+steps.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from ltlmdp import linalg
+from ltlmdp.errors import InconsistencyError
+from ltlmdp.mdp import MDP, index_dtype
+from ltlmdp.util import concat_ranges
+
+from checker._segments import SegmentReduce
+from checker.graph import (attractor_distance, bottom_sccs, can_reach, choices_inside,
+                           group_argmin, mec_decomposition, prob01, prob1e)
+
+__all__ = ["RewardResult", "choice_rewards", "state_rewards", "reachability_reward",
+           "total_reward", "expected_time", "cumulative_reward", "instantaneous_reward",
+           "TIGHT"]
+
+log = logging.getLogger(__name__)
+
+#: bounds whose half-width is at most this times the largest value are tight enough; past
+#: it the certification is tried again with half-widths by expected steps
+TIGHT = 1e-9
+_U = 2.0 ** -53
+
+
+@dataclass(frozen=True, eq=False)
+class RewardResult:
+    """Optimal expected rewards.
+
+    Attributes
+    ----------
+    values : float per state (``inf`` where infinite, exactly 0 where the graph says so)
+    lower, upper : sound bounds per state (``inf`` both where the value is infinite)
+    infinite : mask of the states of infinite value (by graph)
+    method : ``"policy"`` (policy iteration on the maybe states), ``"graph"`` (no state
+        left to solve), ``"steps"`` (k steps of value iteration)
+    iterations : policy-iteration steps, or value-iteration steps
+    delta : the largest distance from a finite value to its bounds
+    """
+
+    values: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    infinite: np.ndarray
+    method: str
+    iterations: int
+    delta: float
+
+
+def choice_rewards(mdp: MDP, name: str) -> np.ndarray:
+    """The reward of each choice in the reward structure *name*: the state reward of its
+    state plus its action reward (0 for a part the structure does not have)."""
+    out = np.zeros(mdp.n_choices)
+    if name in mdp.state_rewards:
+        out += np.asarray(mdp.state_rewards[name], dtype=np.float64)[mdp.choice_state]
+    if name in mdp.action_rewards:
+        out += np.asarray(mdp.action_rewards[name], dtype=np.float64)
+    return out
+
+
+def state_rewards(mdp: MDP, name: str) -> np.ndarray:
+    """The state rewards of the structure *name* (0 where it has none)."""
+    if name in mdp.state_rewards:
+        return np.array(mdp.state_rewards[name], dtype=np.float64)
+    return np.zeros(mdp.n_states)
+
+
+def _check_rewards(mdp: MDP, rewards: np.ndarray) -> np.ndarray:
+    r = np.asarray(rewards, dtype=np.float64)
+    if r.shape != (mdp.n_choices,):
+        raise ValueError(f"rewards have shape {r.shape}, expected ({mdp.n_choices},) (one per "
+                         "choice)")
+    if not np.all(np.isfinite(r)) or np.any(r < 0):
+        raise ValueError("rewards must be finite and non-negative")
+    return r
+
+
+# ------------------------------------------------------------------ objectives
+def reachability_reward(mdp: MDP, target: np.ndarray, rewards: np.ndarray, *,
+                        minimize: bool = False) -> RewardResult:
+    """The maximal (or minimal) expected reward accumulated until *target* is reached, at
+    every state; infinite where the optimising scheduler misses *target* with positive
+    probability (see the module docstring).
+
+    Examples
+    --------
+    >>> from ltlmdp.mdp import MDPBuilder
+    >>> b = MDPBuilder(); _ = b.add_states(3)
+    >>> b.add_choice(0, "slow", {0: 0.5, 1: 0.5}); b.add_choice(0, "fast", {1: 1.0})
+    >>> b.add_choice(0, "lost", {2: 1.0})
+    >>> b.add_choice(1, "x", {1: 1.0}); b.add_choice(2, "x", {2: 1.0})
+    >>> m = b.build(); goal = np.array([False, True, False])
+    >>> r = reachability_reward(m, goal, np.ones(m.n_choices), minimize=True)
+    >>> float(r.values[0]), float(r.values[2])
+    (1.0, inf)
+    >>> float(reachability_reward(m, goal, np.ones(m.n_choices)).values[0])
+    inf
+    """
+    r = _check_rewards(mdp, rewards)
+    target = np.asarray(target, dtype=bool)
+    dtmc = mdp.n_choices == mdp.n_states
+    minimize = minimize and not dtmc
+    # finite: prob1A of the target for the maximum, prob1E for the minimum
+    finite = prob01(mdp, target, minimize=not minimize)[1]
+    maybe = finite & ~target
+    cs = mdp.choice_state
+    allowed = maybe[cs] & (choices_inside(mdp, finite) if minimize else True)
+    groups = internal = None
+    if minimize and maybe.any():
+        mec = mec_decomposition(mdp, restrict=maybe, choices=allowed & (r == 0.0))
+        if mec.n_mecs:
+            groups, internal = mec.mec_of_state, mec.choices
+    return _solve(mdp, r, maybe, allowed, ~finite, minimize=minimize, groups=groups,
+                  internal=internal)
+
+
+def expected_time(mdp: MDP, target: np.ndarray, *, minimize: bool = False) -> RewardResult:
+    """The maximal (or minimal) expected number of steps until *target* is reached
+    (Storm's ``T``): :func:`reachability_reward` of 1 per step."""
+    return reachability_reward(mdp, target, np.ones(mdp.n_choices), minimize=minimize)
+
+
+def total_reward(mdp: MDP, rewards: np.ndarray, *, minimize: bool = False) -> RewardResult:
+    """The maximal (or minimal) expected total reward at every state; infinite where it
+    diverges (see the module docstring).
+
+    Examples
+    --------
+    >>> from ltlmdp.mdp import MDPBuilder
+    >>> b = MDPBuilder(); _ = b.add_states(3)
+    >>> b.add_choice(0, "a", {1: 0.5, 2: 0.5}); b.add_choice(0, "stay", {0: 1.0})
+    >>> b.add_choice(1, "x", {1: 1.0}); b.add_choice(2, "x", {2: 1.0})
+    >>> m = b.build(); rew = np.array([2.0, 0.0, 0.0, 1.0])   # state 2 pays forever
+    >>> total_reward(m, rew).values.tolist(), total_reward(m, rew, minimize=True).values.tolist()
+    ([inf, 0.0, inf], [0.0, 0.0, inf])
+    """
+    r = _check_rewards(mdp, rewards)
+    n = mdp.n_states
+    cs = mdp.choice_state
+    if mdp.n_choices == n:               # a Markov chain: bottom SCCs
+        _n, labels, is_bottom = bottom_sccs(mdp)
+        bottom = is_bottom[labels]
+        paying = np.zeros(len(is_bottom), dtype=bool)
+        paying[labels[bottom & (r > 0.0)]] = True      # (choice i is state i's)
+        inf = can_reach(mdp, paying[labels] & bottom)
+        zero = bottom & ~inf
+        maybe = ~inf & ~zero
+        return _solve(mdp, r, maybe, maybe[cs], inf, minimize=False)
+    if minimize:
+        # free end components: made of zero-reward choices; finite where they are reached surely
+        free = mec_decomposition(mdp, choices=r == 0.0).states
+        finite = prob1e(mdp, free)
+        maybe = finite & ~free
+        allowed = maybe[cs] & choices_inside(mdp, finite)
+        return _solve(mdp, r, maybe, allowed, ~finite, minimize=True)
+    mec = mec_decomposition(mdp)
+    paying = np.unique(mec.mec_of_state[cs[mec.choices & (r > 0.0)]])
+    inf = can_reach(mdp, np.isin(mec.mec_of_state, paying) & mec.states)
+    maybe = ~inf
+    groups = np.where(maybe, mec.mec_of_state, -1)
+    return _solve(mdp, r, maybe, maybe[cs], inf, minimize=False, groups=groups,
+                  internal=mec.choices, stop=True)
+
+
+# ---------------------------------------------------------------- the solve
+def _solve(mdp: MDP, r: np.ndarray, maybe: np.ndarray, allowed: np.ndarray, inf: np.ndarray,
+           *, minimize: bool, groups: np.ndarray | None = None,
+           internal: np.ndarray | None = None, stop: bool = False) -> RewardResult:
+    """Values on the *maybe* states with their *allowed* choices (whose successors are maybe
+    states or states of value 0), ``inf`` on *inf*, 0 elsewhere. *groups* numbers the end
+    components collapsed (``-1``: none; only maybe states count), *internal* marks their
+    choices that are dropped, *stop* adds to each a choice of reward 0 that ends the run."""
+    n = mdp.n_states
+    values = np.where(inf, np.inf, 0.0)
+    lower, upper = values.copy(), values.copy()
+    ms = np.flatnonzero(maybe)
+    method, iterations, delta = "graph", 0, 0.0
+    if len(ms):
+        cls, n_cls, n_groups = _classes(n, ms, groups)
+        q, rows_reward, row_class = _quotient(mdp, r, cls, n_cls, n_groups, allowed,
+                                              internal, stop)
+        v, lo, hi, iterations = _policy_solve(q, rows_reward, row_class, n_cls, minimize)
+        values[ms], lower[ms], upper[ms] = v[cls[ms]], lo[cls[ms]], hi[cls[ms]]
+        method = "policy"
+        fin = np.isfinite(upper[ms])
+        delta = float(max(np.max(values[ms] - lower[ms]), np.max(np.where(fin, upper[ms] - values[ms], 0.0))))
+    for a in (values, lower, upper, inf):
+        a.setflags(write=False)
+    _check_bounds(values, lower, upper)
+    return RewardResult(values, lower, upper, np.asarray(inf, dtype=bool), method, iterations,
+                        delta)
+
+
+def _classes(n: int, ms: np.ndarray, groups: np.ndarray | None
+             ) -> tuple[np.ndarray, int, int]:
+    """The state of the quotient of each maybe state (collapsed end components first),
+    the number of quotient states and of collapsed components."""
+    cls = np.full(n, -1, dtype=np.int64)
+    if groups is None:
+        cls[ms] = np.arange(len(ms))
+        return cls, len(ms), 0
+    g = np.asarray(groups)[ms].astype(np.int64)
+    in_g = g >= 0
+    uniq, inv = np.unique(g[in_g], return_inverse=True)
+    cls[ms[in_g]] = inv
+    alone = ms[~in_g]
+    cls[alone] = len(uniq) + np.arange(len(alone))
+    return cls, len(uniq) + len(alone), len(uniq)
+
+
+def _quotient(mdp: MDP, r: np.ndarray, cls: np.ndarray, n_cls: int, n_groups: int,
+              allowed: np.ndarray, internal: np.ndarray | None, stop: bool
+              ) -> tuple[MDP, np.ndarray, np.ndarray]:
+    """The quotient model: a state per class, one more (``n_cls``) for the exit (value 0,
+    a self-loop); the allowed choices of the maybe states that are not internal to a
+    collapsed component, rows grouped by class, and with *stop* a row to the exit for
+    each component. Returns it, the reward of each row and the class of each row."""
+    cs = mdp.choice_state
+    keep = allowed & (cls[cs] >= 0)
+    if internal is not None:
+        keep &= ~np.asarray(internal, dtype=bool)
+    ch = np.flatnonzero(keep)
+    c_cls = cls[cs[ch]]
+    n_stop = n_groups if stop else 0
+    row_cls = np.concatenate([c_cls, np.arange(n_stop, dtype=np.int64)])
+    order = np.argsort(row_cls, kind="stable")
+    row_cls = row_cls[order]
+    counts = np.bincount(row_cls, minlength=n_cls)
+    if np.any(counts == 0):
+        raise InconsistencyError(f"{int(np.count_nonzero(counts == 0))} states of an expected-"
+                                 "reward system have no choice left (the graph precomputation "
+                                 "and the end components disagree)")
+    lens_c = (mdp.indptr[ch + 1] - mdp.indptr[ch]).astype(np.int64)
+    lens = np.concatenate([lens_c, np.ones(n_stop, dtype=np.int64)])[order]
+    t = concat_ranges(mdp.indptr[ch], lens_c)
+    succ_c = cls[mdp.succ[t]]
+    succ_c = np.where(succ_c >= 0, succ_c, n_cls)          # a state of value 0: the exit
+    # the rows' transitions in the new row order
+    row_of_t = np.repeat(np.arange(len(ch) + n_stop), np.concatenate([lens_c, np.ones(n_stop, dtype=np.int64)]))
+    all_succ = np.concatenate([succ_c, np.full(n_stop, n_cls, dtype=np.int64)])
+    all_prob = np.concatenate([mdp.prob[t], np.ones(n_stop)])
+    rank = np.empty(len(order), dtype=np.int64)
+    rank[order] = np.arange(len(order))
+    t_order = np.argsort(rank[row_of_t], kind="stable")
+    n_rows = len(order)
+    row_starts = np.concatenate([[0], np.cumsum(counts), [n_rows + 1]])
+    indptr = np.concatenate([[0], np.cumsum(lens), [int(lens.sum()) + 1]])
+    succ = np.concatenate([all_succ[t_order], [n_cls]])
+    prob = np.concatenate([all_prob[t_order], [1.0]])
+    q = MDP.from_trusted_arrays(row_starts.astype(index_dtype(n_rows + 1)),
+                                indptr.astype(index_dtype(len(succ))),
+                                succ.astype(index_dtype(n_cls + 1)), prob,
+                                np.zeros(n_rows + 1, dtype=np.int32), ("a",))
+    rew = np.concatenate([r[ch], np.zeros(n_stop)])[order]
+    return q, rew, row_cls
+
+
+def _policy_solve(q: MDP, rew: np.ndarray, row_cls: np.ndarray, k: int, minimize: bool
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Policy iteration and certification on the quotient (exit: state *k*); values,
+    bounds and steps per class."""
+    from checker.reach import _certify, _iterate, _maybe_system, _System
+
+    top = float(rew.max()) if len(rew) else 0.0
+    if top == 0.0:
+        z = np.zeros(k)
+        return z, z.copy(), z.copy(), 0
+    scale = 2.0 ** math.ceil(math.log2(top))     # exact: b and the values scaled back
+    exit_ = np.zeros(k + 1, dtype=bool)
+    exit_[k] = True
+    it = index_dtype(max(k + 1, q.n_choices))
+    m_idx = np.arange(k + 1, dtype=it)
+    m_idx[k] = -1
+    mch = np.arange(len(rew), dtype=it)
+    dist = attractor_distance(q, exit_)
+    _, P, near = _maybe_system(q, ~exit_, exit_, mch, m_idx, dist)
+    grp = row_cls.astype(it)
+    starts = np.searchsorted(grp, np.arange(k, dtype=it))
+    cur = group_argmin(near, grp, k, near < np.iinfo(np.int32).max)
+    if np.any(cur < 0):
+        raise InconsistencyError("a state of an expected-reward system cannot reach the exit "
+                                 "(the graph precomputation says it does)")
+    system = _System(rew / scale, P, grp, starts)
+    lin = linalg.choose_method(P[cur])
+    fmt = "csr" if lin == "iterative" else "csc"
+    cur, v, _q, iterations = _iterate(system, cur, minimize=minimize, lin=lin, fmt=fmt,
+                                      relative=True)
+    v = np.maximum(v, 0.0)
+    delta, lo, hi = _bounds(system, v, cur, minimize, lin, fmt)
+    if lin == "iterative" and not _tight(delta, v):
+        from checker.reach import _evaluate
+
+        v = np.maximum(_evaluate(system, cur, "direct", fmt, None)[0], 0.0)
+        delta, lo, hi = _bounds(system, v, cur, minimize, "direct", fmt)
+    if not np.all(np.isfinite(hi)):
+        log.warning("could not certify expected-reward values; reporting the bounds [0, inf)")
+    return v * scale, lo * scale, hi * scale, iterations
+
+
+def _tight(delta, v: np.ndarray) -> bool:
+    return bool(np.all(np.asarray(delta) <= TIGHT * max(float(v.max()), 1e-300)))
+
+
+def _bounds(system, v: np.ndarray, cur: np.ndarray, minimize: bool, lin: str, fmt: str):
+    """:func:`checker.reach._certify` with δ relative to the largest value, else with δ by
+    the policy's expected steps (see the module docstring). The checks run on the system
+    scaled by a power of two to a largest value of 1 (their slack is absolute)."""
+    from checker.reach import _certify, _solve as solve_linear, _System
+
+    top = float(v.max())
+    if top <= 0.0:
+        return 0.0, v.copy(), v.copy()
+    unit = 2.0 ** math.ceil(math.log2(top))
+    unit_sys = _System(system.b / unit, system.P, system.grp, system.starts)
+    u = v / unit
+
+    def certify(scale):
+        d, lo, hi = _certify(unit_sys, u, cur, minimize=minimize, bounds=(0.0, math.inf),
+                             scale=scale)
+        return np.asarray(d) * unit, lo * unit, hi * unit
+
+    delta, lo, hi = certify(top / unit)
+    if _tight(delta, v):
+        return delta, lo, hi
+    a = (sp.identity(len(v), format=fmt) - system.P[cur]).asformat(fmt)
+    steps = solve_linear(a, np.ones(len(v)), lin)
+    if np.all(np.isfinite(steps)) and float(steps.min()) > 0.0:
+        d2, lo2, hi2 = certify(steps * (top / unit / float(steps.max())))
+        if np.all(np.isfinite(hi2)) and (not np.all(np.isfinite(hi)) or
+                                         float(np.max(hi2 - lo2)) < float(np.max(hi - lo))):
+            return d2, lo2, hi2
+    return delta, lo, hi
+
+
+def _check_bounds(v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+    ok = (lo >= 0.0) & (lo <= v) & (v <= hi)
+    if not np.all(ok):
+        bad = int(np.flatnonzero(~ok)[0])
+        raise InconsistencyError(f"the bounds of an expected reward cross at state {bad}: lower "
+                                 f"{lo[bad]!r}, value {v[bad]!r}, upper {hi[bad]!r}")
+
+
+# ------------------------------------------------------- step-bounded objectives
+class _Steps:
+    """``x -> opt_c (r_c + g P_c x)`` for a model, with the rounding bound of a step."""
+
+    def __init__(self, mdp: MDP, minimize: bool) -> None:
+        self.matrix = mdp.matrix
+        self.abs_matrix = self.matrix   # (probabilities are non-negative)
+        self.best = SegmentReduce(np.diff(mdp.row_starts), minimize=minimize)
+        sums = np.add.reduceat(mdp.prob, mdp.indptr[:-1]) if mdp.n_transitions else np.zeros(1)
+        self.rho = float(np.abs(sums - 1.0).max()) if len(sums) else 0.0
+        longest = int(np.diff(mdp.indptr).max()) if mdp.n_choices else 1
+        self.eps = (longest + 3) * _U
+
+    def run(self, x: np.ndarray, r: np.ndarray | None, steps: int, g: float = 1.0
+            ) -> tuple[np.ndarray, float, int]:
+        """*steps* applications from *x*; returns the result, an absolute bound on its
+        rounding (and on the model's row sums' deviation from 1) and the steps done
+        (fewer when a step leaves the vector unchanged: so would the others)."""
+        err = 0.0
+        done = 0
+        for _ in range(steps):
+            px = self.matrix @ x
+            q = px * g if g != 1.0 else px
+            if r is not None:
+                q = q + r
+            nxt = self.best(q)
+            size = float(np.max(np.abs(q), initial=0.0))
+            err = g * (err * (1.0 + self.rho) + self.rho * float(np.max(np.abs(x), initial=0.0))) \
+                + self.eps * size
+            done += 1
+            if np.array_equal(nxt, x):
+                x = nxt
+                break
+            x = nxt
+        return x, err, done
+
+
+def cumulative_reward(mdp: MDP, rewards: np.ndarray, steps: int, *, minimize: bool = False,
+                      discount: float | None = None) -> RewardResult:
+    """The maximal (or minimal) expected reward of the first *steps* steps (PRISM's
+    ``C<=k``; with *discount* ``g`` the reward of step ``i`` counts ``g**i``, Storm's
+    ``C<=k discount=g``), by *steps* steps of value iteration."""
+    r = _check_rewards(mdp, rewards)
+    if steps < 0:
+        raise ValueError(f"negative step bound {steps}")
+    dtmc = mdp.n_choices == mdp.n_states
+    st = _Steps(mdp, minimize and not dtmc)
+    g = 1.0 if discount is None else float(discount)
+    x, err, done = st.run(np.zeros(mdp.n_states), r, steps, g)
+    return _stepped(x, err, done)
+
+
+def instantaneous_reward(mdp: MDP, state_reward: np.ndarray, steps: int, *,
+                         minimize: bool = False) -> RewardResult:
+    """The maximal (or minimal) expected state reward at step *steps* (PRISM's ``I=k``;
+    state rewards only, which may be negative)."""
+    w = np.asarray(state_reward, dtype=np.float64)
+    if w.shape != (mdp.n_states,) or not np.all(np.isfinite(w)):
+        raise ValueError("state rewards must be finite, one per state")
+    if steps < 0:
+        raise ValueError(f"negative step bound {steps}")
+    dtmc = mdp.n_choices == mdp.n_states
+    st = _Steps(mdp, minimize and not dtmc)
+    x, err, done = st.run(w.copy(), None, steps)
+    return _stepped(x, err, done, floor=None)
+
+
+def _stepped(x: np.ndarray, err: float, done: int, floor: float | None = 0.0) -> RewardResult:
+    values = x if floor is None else np.maximum(x, floor)
+    lower = values - err if floor is None else np.maximum(values - err, floor)
+    upper = values + err
+    if not (np.all(lower <= values) and np.all(values <= upper)):
+        raise InconsistencyError("the bounds of a step-bounded expected reward cross")
+    for a in (values, lower, upper):
+        a.setflags(write=False)
+    return RewardResult(values, lower, upper, np.zeros(len(x), dtype=bool), "steps", done, err)

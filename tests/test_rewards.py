@@ -1,0 +1,209 @@
+"""Expected rewards (:mod:`checker.rewards`, :mod:`checker.discounted` through
+:mod:`checker.props`): the graph cases (infinite, zero), the end components of zero
+reward, exact values against fractions computed by hand, bounds that contain them,
+``Infinity`` in the output, comparisons and filters."""
+
+from __future__ import annotations
+
+import json
+import math
+from fractions import Fraction
+
+import numpy as np
+import pytest
+
+from checker.discounted import discounted_value
+from checker.rewards import (choice_rewards, cumulative_reward, expected_time,
+                             instantaneous_reward, reachability_reward, total_reward)
+from clirun import run_cli
+from ltlmdp.mdp import MDPBuilder
+from ltlmdp.prism import read_prism
+from ltlmdp.prism.props import parse_properties, resolve
+from checker.props import check_properties
+
+
+def mdp(rows, n):
+    """rows: (state, action, {succ: prob}) in state order."""
+    b = MDPBuilder()
+    b.add_states(n)
+    for s, a, succ in rows:
+        b.add_choice(s, a, succ)
+    return b.build()
+
+
+def contains(res, state, exact):
+    lo, hi = float(res.lower[state]), float(res.upper[state])
+    return lo <= exact <= hi
+
+
+def test_the_minimum_is_the_infimum_over_schedulers_that_reach_the_target():
+    """A zero-reward end component {0, 1}: the least fixpoint from 0 is 0 there, but a
+    scheduler that stays never reaches the goal (infinite reward): the infimum over
+    those that do is 1 (leave from state 1 at cost 1), not 0."""
+    m = mdp([(0, "loop", {0: 1.0}), (0, "right", {1: 1.0}), (0, "far", {2: 1.0}),
+             (1, "left", {0: 1.0}), (1, "exit", {2: 1.0}),
+             (2, "x", {2: 1.0})], 3)
+    r = np.array([0.0, 0.0, 5.0, 0.0, 1.0, 0.0])
+    goal = np.array([False, False, True])
+    res = reachability_reward(m, goal, r, minimize=True)
+    assert res.values.tolist() == [1.0, 1.0, 0.0]
+    assert contains(res, 0, 1.0) and res.upper[0] - res.lower[0] < 1e-9
+    # the maximum: a scheduler can loop forever without reaching the goal
+    assert math.isinf(reachability_reward(m, goal, r).values[0])
+    # with a probabilistic exit from the component and a positive cost on one loop
+    m = mdp([(0, "loop", {0: 1.0}), (0, "right", {1: 1.0}),
+             (1, "left", {0: 1.0}), (1, "try", {1: 0.5, 2: 0.5}), (1, "pay", {2: 1.0}),
+             (2, "x", {2: 1.0})], 3)
+    r = np.array([0.0, 0.0, 0.0, 1.0, 3.0, 0.0])
+    res = reachability_reward(m, goal, r, minimize=True)
+    assert res.values[0] == pytest.approx(2.0, abs=1e-12) and contains(res, 0, 2.0)
+
+
+def test_infinite_where_the_target_is_missed_with_positive_probability():
+    # 0 -> goal or trap with 1/2 each: a DTMC, infinite even with zero rewards
+    m = mdp([(0, "a", {1: 0.5, 2: 0.5}), (1, "x", {1: 1.0}), (2, "x", {2: 1.0})], 3)
+    goal = np.array([False, True, False])
+    res = reachability_reward(m, goal, np.zeros(3))
+    assert math.isinf(res.values[0]) and math.isinf(res.lower[0]) and res.values[1] == 0.0
+    assert bool(res.infinite[0]) and bool(res.infinite[2]) and not res.infinite[1]
+
+
+def test_total_reward_diverges_in_paying_end_components_and_bottom_sccs():
+    # DTMC: 0 -> {1: paying BSCC, 2: free BSCC}
+    m = mdp([(0, "a", {1: 0.5, 2: 0.5}), (1, "x", {1: 1.0}), (2, "x", {2: 1.0})], 3)
+    assert total_reward(m, np.array([1.0, 0.0, 0.0])).values.tolist() == [1.0, 0.0, 0.0]
+    assert total_reward(m, np.array([1.0, 2.0, 0.0])).values.tolist() == [math.inf, math.inf, 0.0]
+    # MDP: the maximiser may stop in a free end component or leave it and collect more
+    m = mdp([(0, "stay", {0: 1.0}), (0, "go", {1: 1.0}), (0, "risk", {2: 0.5, 0: 0.5}),
+             (1, "x", {1: 1.0}), (2, "x", {2: 1.0})], 3)
+    r = np.array([0.0, 4.0, 1.0, 0.0, 0.0])
+    assert total_reward(m, r).values.tolist() == [4.0, 0.0, 0.0]
+    assert total_reward(m, r, minimize=True).values.tolist() == [0.0, 0.0, 0.0]
+    # a paying loop the maximiser can stay in: infinite; the minimiser leaves it
+    r = np.array([2.0, 4.0, 1.0, 0.0, 0.0])
+    mx, mn = total_reward(m, r), total_reward(m, r, minimize=True)
+    assert math.isinf(mx.values[0]) and mn.values[0] == pytest.approx(2.0, abs=1e-12)
+    assert contains(mn, 0, 2.0)
+
+
+def test_dice_rewards_are_exact():
+    """Knuth-Yao's die: expected coin flips 11/3; within k flips, by hand."""
+    m = read_prism(__import__("ltlmdp.io", fromlist=["example_path"]).example_path("dice.pm"))
+    r = choice_rewards(m, "coin_flips")
+    for res in (reachability_reward(m, m.labels["done"], r), total_reward(m, r),
+                expected_time(m, m.labels["done"])):
+        assert abs(res.values[0] - 11 / 3) <= 1e-12 * 11 / 3 and contains(res, 0, 11 / 3)
+    # P(still flipping after k flips) = 1, 1, 1, 1/4, 1/4, 1/16, ...: C<=5 = 1+1+1+1/4+1/4
+    res = cumulative_reward(m, r, 5)
+    assert res.values[0] == pytest.approx(3.5, abs=1e-15) and contains(res, 0, 3.5)
+    inst = instantaneous_reward(m, np.array(m.valuations.column("d"), dtype=float), 3)
+    # after 3 flips the die shows 1..6 with prob 1/8 each (3/4 done): E[d] = 21/8
+    assert inst.values[0] == pytest.approx(21 / 8, abs=1e-15) and contains(inst, 0, 21 / 8)
+
+
+@pytest.fixture
+def dtmc_45_14(tmp_path):
+    """A DTMC whose discounted reward is 45/14 at gamma 0.9 (Storm's value iteration gives
+    3.2142849709 with its default precision)."""
+    f = tmp_path / "d.pm"
+    f.write_text("dtmc\nmodule M\n  s : [0..1] init 0;\n"
+                 "  [] s=0 -> 62/81 : (s'=0) + 19/81 : (s'=1);\n  [] s=1 -> true;\nendmodule\n"
+                 'rewards "r" s=0 : 1; endrewards\n')
+    return f
+
+
+def test_the_discounted_value_is_exact_and_bounded(dtmc_45_14):
+    exact = Fraction(45, 14)
+    rc, out, err = run_cli(["check", str(dtmc_45_14), "--prop", 'R{"r"}=? [ Cdiscount=0.9 ]',
+                            "--json"])
+    assert rc == 0, err
+    (p,) = json.loads(out)["properties"]
+    assert abs(p["value"] - float(exact)) <= 1e-9 * float(exact)
+    lo, hi = p["bounds"]
+    assert Fraction(lo) <= exact <= Fraction(hi) and hi - lo < 1e-9
+    assert p["method"] == ["reward-discounted:lp:HIGHS-WARM+pi"]
+    # PRISM 4.11's spelling is the same property
+    rc, out, _ = run_cli(["check", str(dtmc_45_14), "--prop", 'R=? [ C{discount=0.9} ]', "--json"])
+    assert json.loads(out)["properties"][0]["value"] == p["value"]
+
+
+def test_discounted_minimum_and_action_rewards():
+    m = mdp([(0, "a", {0: 0.5, 1: 0.5}), (0, "b", {1: 1.0}), (1, "x", {1: 1.0})], 2)
+    state = np.array([1.0, 0.0])
+    act = np.array([0.0, 3.0, 0.0])
+    g = 0.5
+    # max: a forever-ish: V = 1 + g (V/2) -> V = 4/3; b: 1 + 3 = 4 -> 4
+    mx, _ = discounted_value(m, state, act, g)
+    mn, _ = discounted_value(m, state, act, g, minimize=True)
+    assert mx.values[0] == pytest.approx(4.0, abs=1e-12) and mx.lower[0] <= 4 <= mx.upper[0]
+    assert mn.values[0] == pytest.approx(4 / 3, abs=1e-12)
+    assert mn.lower[0] <= 4 / 3 <= mn.upper[0] and mn.lower[1] == 0.0
+
+
+def test_huge_expected_times_keep_relative_bounds():
+    """A chain whose expected time doubles per state (as haddad-monmege's): from state i
+    the walk goes on with 1/2 and restarts with 1/2; T from 0 is 2^(n+1) - 2."""
+    n = 60
+    rows = [(i, "a", {i + 1: 0.5, 0: 0.5}) for i in range(n)] + [(n, "x", {n: 1.0})]
+    m = mdp(rows, n + 1)
+    goal = np.zeros(n + 1, dtype=bool)
+    goal[n] = True
+    res = expected_time(m, goal)
+    exact = 2.0 ** (n + 1) - 2
+    assert abs(res.values[0] - exact) <= 1e-9 * exact
+    assert res.lower[0] <= exact <= res.upper[0] and res.upper[0] - res.lower[0] <= 1e-6 * exact
+
+
+MODEL = """mdp
+module M
+  s : [0..3];
+  [go]   s=0 -> 0.5 : (s'=1) + 0.5 : (s'=2);
+  [slow] s=0 -> (s'=1);
+  [on]   s=1 -> (s'=3);
+  [on]   s=2 -> 0.5 : (s'=3) + 0.5 : (s'=2);
+  [done] s=3 -> true;
+endmodule
+rewards "time" true : 1; endrewards
+init s=0 | s=2 endinit
+"""
+
+
+def test_comparisons_filters_infinity_and_several_initial_states(tmp_path):
+    f = tmp_path / "m.nm"
+    f.write_text(MODEL)
+    m = read_prism(f)
+    assert len(m.initial_states) == 2
+    props = parse_properties(
+        'Rmax=? [ F s=3 ]; Rmin=? [ F s=3 ]; R<=2.2 [ F s=3 ]; R>=1.9 [ F s=3 ]; '
+        'filter(max, Rmax=? [ F s=3 ]); filter(state, Rmax=? [ F s=2 ], s=1); '
+        'R<5 [ F s=2 ]; filter(avg, Tmin=? [ F s=3 ], s<=1)')
+    res = check_properties(m, resolve(props, m))
+    got = [r.value for r in res]
+    # from 0: go = 1 + (1/2)(1) + (1/2)(2) = 2.5, slow = 2; from 2: 2
+    assert got[0] == [pytest.approx(2.0), pytest.approx(2.5)] and res[0].filter == "range"
+    assert got[1] == [pytest.approx(2.0), pytest.approx(2.0)]
+    assert got[2] is False and got[3] is True      # R<=2.2: Rmax 2.5 at 0; R>=1.9: Rmin 2
+    assert got[4] == pytest.approx(2.5)
+    assert got[5] == math.inf                      # s=2 is never reached from s=1
+    assert got[6] is False                         # Rmax of F s=2 is infinite at 0
+    assert got[7] == pytest.approx((2.0 + 1.0) / 2)
+    assert all(r.error is None for r in res)
+    # in the CLI: Infinity printed as PRISM does, and as the string "Infinity" in JSON
+    rc, out, _ = run_cli(["check", str(f), "--prop", "filter(state, Rmax=? [ F s=2 ], s=1)"])
+    assert "Result: Infinity" in out and rc == 0
+    rc, out, _ = run_cli(["check", str(f), "--prop", "Rmax=? [ F s=2 ]", "--json"])
+    (p,) = json.loads(out)["properties"]
+    assert p["value"] == ["Infinity", "Infinity"] or p["value"][1] == "Infinity"
+    assert p["bounds"][1] == "Infinity"
+
+
+def test_reward_errors_are_per_property(tmp_path):
+    f = tmp_path / "m.nm"
+    f.write_text(MODEL)
+    pf = tmp_path / "m.props"
+    pf.write_text('R{"nope"}max=? [ F s=3 ]; R{3}max=? [ C ]; R=? [ C ]; Rmax=? [ C<=2 ]')
+    rc, out, err = run_cli(["check", str(f), "--props", str(pf)])
+    lines = out.splitlines()
+    assert 'no reward structure "nope"' in lines[0] and "index 3 is out of range" in lines[1]
+    assert "R=? needs a DTMC" in lines[2] and "Result: [2, 2]" in lines[3]
+    assert rc == 2 and "3 of 4 properties could not be checked" in err
