@@ -1,10 +1,13 @@
 """QComp property checks against Storm: ``python -m benchmarks props [--quick] [--out DIR]``.
 
-Each instance is a QComp MDP of ``tests/data/qcomp/`` (its PRISM file, its
-property file and the constants of one ``open-parameter-values`` entry of its
-``index.json``) and one of its probabilistic-reachability properties, whose exact
-reference value ``index.json`` gives (computed by Storm in exact mode). Two tools
-check it, each as a whole process, interleaved round by round:
+Each instance is a QComp model of ``tests/data/qcomp/`` (MDPs) or
+``tests/data/qcomp-dtmc/`` (DTMCs) -- its PRISM file, its property file and the
+constants of one ``open-parameter-values`` entry of its ``index.json`` -- and one of
+its properties whose exact reference value ``index.json`` gives (computed by Storm in
+exact mode; ``∞`` for an infinite one): the probabilistic-reachability properties of
+the MDPs (:data:`FAMILIES`) and the expected rewards and steps of both sets
+(:data:`REWARD_FAMILIES`, :data:`REWARD_KINDS`). Two tools check it, each as a whole
+process, interleaved round by round:
 
 - ``ltlmdp check MODEL --props FILE --property NAME --const ... --json``
 - Storm through stormpy (:mod:`benchmarks.storm_props_runner`: parse, build the model
@@ -13,7 +16,9 @@ check it, each as a whole process, interleaved round by round:
 Per instance: the states each tool built (Storm stops exploring at states that
 decide the property), the value of each against the reference (within 1e-6 for a
 probability, exactly for a Boolean), the median wall time of each, the median of
-the per-round ratios and peak memory. Writes ``props.json``, ``props.csv`` and
+the per-round ratios and peak memory. A probability must be within 1e-6 of the
+reference, an expected reward within 1e-6 relative (an infinite one infinite: ltlmdp's
+``--json`` writes ``"Infinity"``). Writes ``props.json``, ``props.csv`` and
 ``props.md`` to ``--out``; ``python -m benchmarks props-summary DIR`` prints the table
 again.
 """
@@ -35,13 +40,25 @@ from benchmarks.instances import SHARED, have_stormpy
 
 PY = sys.executable
 QCOMP = SHARED / "qcomp"
+QCOMP_DTMC = SHARED / "qcomp-dtmc"
 
 #: the QComp MDP families of the issue
 FAMILIES = ("consensus", "csma", "firewire_dl", "wlan", "wlan_dl", "zeroconf", "zeroconf_dl", "ij",
             "rabin", "pnueli-zuck", "philosophers-mdp")
+#: the families with expected rewards or steps (``index.json``'s types :data:`REWARD_KINDS`):
+#: (set folder, family)
+REWARD_FAMILIES = (("qcomp", "consensus"), ("qcomp", "csma"), ("qcomp", "eajs"),
+                   ("qcomp", "firewire"), ("qcomp", "wlan"), ("qcomp", "resource-gathering"),
+                   ("qcomp-dtmc", "egl"), ("qcomp-dtmc", "herman"),
+                   ("qcomp-dtmc", "leader_sync"), ("qcomp-dtmc", "oscillators"),
+                   ("qcomp-dtmc", "haddad-monmege"))
+#: the reward kinds of index.json: expected reward (F), expected steps (T), step-bounded (C<=k)
+REWARD_KINDS = ("exp-reward", "exp-steps", "exp-reward-step-bounded")
 #: instances with more states than this (by index.json) are left out (a few 10^5 and a
 #: little beyond, so that several reach 10^5)
 MAX_STATES = 900_000
+#: ... and the reward instances up to 10^6 states
+MAX_REWARD_STATES = 1_000_000
 #: the ones of --quick
 QUICK_STATES = 20_000
 TOLERANCE = 1e-6
@@ -54,22 +71,44 @@ class PropInstance:
     props: Path
     constants: str           # "K=2,N=4" (as --const takes it)
     prop: str                # the property's name
-    reference: bool | Fraction
+    reference: bool | Fraction | float   # float: only math.inf
     states: int              # Storm's count in index.json (cut at decided states)
+    kind: str = "prob-reach"  # index.json's type of the property
 
     @property
     def name(self) -> str:
         return f"{self.model.stem}{' ' + self.constants if self.constants else ''}: {self.prop}"
 
+    @property
+    def is_reward(self) -> bool:
+        return self.kind in REWARD_KINDS
 
-def _value(v) -> bool | Fraction | None:
+
+#: integers of index.json with more digits than this are read from "approx" (Python's
+#: int() refuses more than 4300 digits; a double carries the 17 that matter)
+_DIGITS = 4000
+
+
+def _value(v) -> bool | Fraction | float | None:
     if isinstance(v, bool):
         return v
+    if isinstance(v, str) and v.strip() in ("∞", "inf", "Infinity"):
+        return math.inf
+    if isinstance(v, str) and v.lstrip("-").isdigit() and len(v) <= _DIGITS:
+        return Fraction(int(v))
     if isinstance(v, (int, float)):
         return Fraction(v)
     if isinstance(v, dict) and "num" in v and "den" in v:
-        return Fraction(int(v["num"]), int(v["den"]))
+        num, den = str(v["num"]), str(v["den"])
+        if len(num) > _DIGITS or len(den) > _DIGITS:
+            return Fraction(float(v["approx"])) if "approx" in v else None
+        return Fraction(int(num), int(den))
     return None
+
+
+def _index(path: Path) -> dict:
+    """An index.json, its integers kept as text (see :data:`_DIGITS`)."""
+    return json.loads(path.read_text(), parse_int=str)
 
 
 def _const_text(values: list[dict]) -> str:
@@ -78,41 +117,69 @@ def _const_text(values: list[dict]) -> str:
     return ",".join(f"{v['name']}={fmt(v['value'])}" for v in values)
 
 
-def qcomp_instances(families=FAMILIES, max_states: int = MAX_STATES) -> list[PropInstance]:
-    """Every (instance, probabilistic-reachability property) with an exact reference value
-    and at most *max_states* states (index.json's count), from each family's index.json."""
+def qcomp_instances(families=FAMILIES, max_states: int = MAX_STATES, *,
+                    kinds=("prob-reach",), folder: Path = QCOMP) -> list[PropInstance]:
+    """Every (instance, property of a type in *kinds*) with an exact reference value and
+    at most *max_states* states (index.json's count), from each family's index.json in
+    *folder*."""
     out = []
     for fam in families:
-        index = json.loads((QCOMP / fam / "index.json").read_text())
-        reach = {p["name"] for p in index["properties"] if p.get("type") == "prob-reach"}
+        index = _index(folder / fam / "index.json")
+        wanted = {p["name"]: p["type"] for p in index["properties"] if p.get("type") in kinds}
         for f in index["files"]:
             originals = f.get("original-file", [])
-            model = next((QCOMP / fam / o for o in originals
+            model = next((folder / fam / o for o in originals
                           if o.endswith((".prism", ".nm", ".pm"))), None)
-            props = next((QCOMP / fam / o for o in originals if o.endswith((".props", ".prctl"))),
-                         None)
+            props = next((folder / fam / o for o in originals
+                          if o.endswith((".props", ".prctl", ".pctl"))), None)
             if model is None or props is None or not model.exists() or not props.exists():
                 continue
             for ov in f.get("open-parameter-values", []):
-                counts = [s["number"] for s in ov.get("states", []) if "number" in s]
+                counts = [int(s["number"]) for s in ov.get("states", []) if "number" in s]
                 if not counts or min(counts) > max_states:
                     continue
                 for r in ov.get("results", []):
                     ref = _value(r.get("value"))
-                    if r.get("property") in reach and ref is not None:
+                    if r.get("property") in wanted and ref is not None:
                         out.append(PropInstance(fam, model, props, _const_text(ov.get("values", [])),
-                                                r["property"], ref, min(counts)))
+                                                r["property"], ref, min(counts),
+                                                wanted[r["property"]]))
     return out
 
 
-def matches(value, reference: bool | Fraction) -> bool:
-    """*value* (as a tool reports it) equals *reference* (exactly for a Boolean, within
-    :data:`TOLERANCE` for a probability)."""
+def reward_instances(max_states: int = MAX_REWARD_STATES) -> list[PropInstance]:
+    """Every expected-reward and expected-steps instance (:data:`REWARD_FAMILIES`) with at
+    most *max_states* states."""
+    out = []
+    for folder, fam in REWARD_FAMILIES:
+        out += qcomp_instances((fam,), max_states, kinds=REWARD_KINDS, folder=SHARED / folder)
+    return out
+
+
+def _number(value) -> float | None:
+    """A tool's number: ltlmdp's ``"Infinity"`` and Storm's inf are ``inf``."""
+    if value in ("Infinity", math.inf):
+        return math.inf
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    return float(value)
+
+
+def matches(value, reference, *, relative: bool = False) -> bool:
+    """*value* (as a tool reports it) equals *reference* (exactly for a Boolean or an
+    infinite value, within :data:`TOLERANCE` for a probability, within it relative for
+    an expected reward)."""
     if isinstance(reference, bool):
         return isinstance(value, bool) and value is reference
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    v = _number(value)
+    if v is None:
         return False
-    return abs(value - float(reference)) <= TOLERANCE
+    if math.isinf(reference):
+        return v == reference
+    if not math.isfinite(v):
+        return False
+    ref = float(reference)
+    return abs(v - ref) <= TOLERANCE * (max(abs(ref), 1e-300) if relative else 1.0)
 
 
 #: the tests' tolerance of ltlmdp against the exact reference (relative)
@@ -120,14 +187,18 @@ RELATIVE = 1e-9
 
 
 def matches_relative(value, reference: bool | str) -> bool:
-    """*value* within :data:`RELATIVE` of *reference* (a row's: a Boolean or a fraction's
-    text), relatively (exactly for a Boolean) -- what ``tests/test_qcomp_props.py`` requires."""
+    """*value* within :data:`RELATIVE` of *reference* (a row's: a Boolean, a fraction's
+    text or ``"inf"``), relatively (exactly for a Boolean) -- what
+    ``tests/test_qcomp_props.py`` requires of a probability."""
     if isinstance(reference, bool):
         return value is reference
+    if reference == "inf":
+        return _number(value) == math.inf
     ref = Fraction(reference)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    v = _number(value)
+    if v is None or not math.isfinite(v):
         return False
-    return value == float(ref) or math.isclose(value, float(ref), rel_tol=RELATIVE, abs_tol=0.0)
+    return v == float(ref) or math.isclose(v, float(ref), rel_tol=RELATIVE, abs_tol=0.0)
 
 
 def ltlmdp_command(inst: PropInstance) -> list[str]:
@@ -166,6 +237,9 @@ def _fmt_value(v) -> str:
         return "—"
     if isinstance(v, bool):
         return "true" if v else "false"
+    n = _number(v)
+    if n is not None and math.isinf(n):
+        return "∞"
     return f"{float(v):.10g}"
 
 
@@ -224,7 +298,8 @@ def run(args: argparse.Namespace) -> int:
     from benchmarks.docs import save_run_info
 
     save_run_info(out_dir)
-    chosen = [i for i in qcomp_instances(max_states=QUICK_STATES if args.quick else MAX_STATES)
+    chosen = [i for i in (qcomp_instances(max_states=QUICK_STATES if args.quick else MAX_STATES)
+                          + reward_instances(QUICK_STATES if args.quick else MAX_REWARD_STATES))
               if not args.only or args.only in i.name]
     rounds = args.rounds or (1 if args.quick else 2)
     rows: list[dict] = []
@@ -242,10 +317,11 @@ def run(args: argparse.Namespace) -> int:
             ref = inst.reference
             row = {"instance": inst.name, "tool": tool, "family": inst.family,
                    "model": str(inst.model), "props": str(inst.props), "constants": inst.constants,
-                   "property": inst.prop, "reference": str(ref) if not isinstance(ref, bool) else ref,
+                   "property": inst.prop, "kind": inst.kind,
+                   "reference": ref if isinstance(ref, bool) else "inf" if ref == math.inf else str(ref),
                    "reference_text": _fmt_value(ref), "value": value, "states": states,
                    "index_states": inst.states,
-                   "correct": value is not None and matches(value, ref),
+                   "correct": value is not None and matches(value, ref, relative=inst.is_reward),
                    "wall_median": statistics.median(r.wall for r in ok) if ok else math.nan,
                    "max_rss_mb": max((r.max_rss_mb for r in ok), default=math.nan),
                    "runs": len(rs), "failed": len(rs) - len(ok), "walls": [r.wall for r in rs]}

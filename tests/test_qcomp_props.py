@@ -1,9 +1,15 @@
-"""QComp MDPs (``tests/data/qcomp/``) through ``ltlmdp check --props FILE
---property NAME --const ...``: every probabilistic-reachability result must equal the
-exact reference value of ``index.json`` (relative error at most 1e-9; a Boolean
-exactly), and the reference must lie within the reported bounds. The instances of at
-most 20,000 states (``index.json``'s count) run in the normal suite, the others (up
-to about 8 * 10^5) under ``-m slow``."""
+"""QComp MDPs (``tests/data/qcomp/``) and DTMCs (``tests/data/qcomp-dtmc/``) through
+``ltlmdp check --props FILE --property NAME --const ...``: every probabilistic-
+reachability result of the MDPs must equal the exact reference value of ``index.json``
+(relative error at most 1e-9; a Boolean exactly), and every expected-reward and
+expected-steps result of both sets up to 10^6 states within 1e-6 relative (an infinite
+one infinite, ``"Infinity"`` in the JSON, bounds included); the reference must lie
+within the reported bounds. The instances of at most 20,000 states (``index.json``'s
+count) run in the normal suite, the others under ``-m slow``.
+
+(resource-gathering's reward structures need the builder of the branch ``builder``: the
+present builder files its action rewards under the wrong structure,
+``tests/test_prism_reward_structures.py``.)"""
 
 from __future__ import annotations
 
@@ -12,12 +18,17 @@ import math
 
 import pytest
 
-from benchmarks.bench_props import QUICK_STATES, qcomp_instances
+from benchmarks.bench_props import QUICK_STATES, qcomp_instances, reward_instances
 from clirun import run_cli
 
 ALL = qcomp_instances()
 SMALL = [i for i in ALL if i.states <= QUICK_STATES]
 LARGE = [i for i in ALL if i.states > QUICK_STATES]
+REWARDS = reward_instances()
+SMALL_REWARDS = [i for i in REWARDS if i.states <= QUICK_STATES]
+LARGE_REWARDS = [i for i in REWARDS if i.states > QUICK_STATES]
+#: expected rewards: relative error against the exact reference
+REWARD_RELATIVE = 1e-6
 
 
 def check_instance(inst):
@@ -36,6 +47,45 @@ def check_instance(inst):
     assert math.isclose(v, exact, rel_tol=1e-9, abs_tol=0.0) or v == exact, (inst.name, v, exact)
     lo, hi = p["bounds"]
     assert lo <= exact * (1 + 1e-12) and exact * (1 - 1e-12) <= hi, (inst.name, p["bounds"], exact)
+
+
+def check_reward(inst):
+    argv = ["check", str(inst.model), "--props", str(inst.props), "--property", inst.prop, "--json"]
+    if inst.constants:
+        argv += ["--const", inst.constants]
+    rc, out, err = run_cli(argv)
+    assert rc == 0, (inst.name, err)
+    (p,) = json.loads(out)["properties"]
+    ref = inst.reference
+    if ref == math.inf:
+        assert p["value"] == "Infinity" and p["bounds"] == ["Infinity", "Infinity"], (inst.name, p)
+        return
+    exact = float(ref)
+    v = p["value"]
+    assert isinstance(v, float) and abs(v - exact) <= REWARD_RELATIVE * abs(exact), (inst.name, v, exact)
+    lo, hi = (math.inf if b == "Infinity" else b for b in p["bounds"])
+    assert lo <= exact * (1 + 1e-12) and exact * (1 - 1e-12) <= hi, (inst.name, p["bounds"], exact)
+
+
+def test_the_reward_instance_list_covers_the_kinds(bench_data):
+    kinds = {(i.family, i.kind) for i in REWARDS}
+    assert {k for _, k in kinds} == {"exp-reward", "exp-steps", "exp-reward-step-bounded"}
+    assert {f for f, _ in kinds} == {"consensus", "csma", "eajs", "firewire", "wlan",
+                                     "resource-gathering", "egl", "herman", "leader_sync",
+                                     "oscillators", "haddad-monmege"}
+    assert any(i.reference == math.inf for i in SMALL_REWARDS)
+    assert len(REWARDS) >= 120 and max(i.states for i in REWARDS) > 900_000
+
+
+@pytest.mark.parametrize("inst", SMALL_REWARDS, ids=lambda i: i.name)
+def test_small_reward_instances_match_the_reference(inst, bench_data):
+    check_reward(inst)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("inst", LARGE_REWARDS, ids=lambda i: i.name)
+def test_large_reward_instances_match_the_reference(inst, bench_data):
+    check_reward(inst)
 
 
 def test_the_instance_list_covers_the_families(bench_data):
