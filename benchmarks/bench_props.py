@@ -117,20 +117,20 @@ def _const_text(values: list[dict]) -> str:
     return ",".join(f"{v['name']}={fmt(v['value'])}" for v in values)
 
 
-def qcomp_instances(families=FAMILIES, max_states: int = MAX_STATES, *,
-                    kinds=("prob-reach",), folder: Path = QCOMP) -> list[PropInstance]:
+def qcomp_instances(families=FAMILIES, max_states: int = MAX_STATES, root: Path = QCOMP, *,
+                    kinds=("prob-reach",)) -> list[PropInstance]:
     """Every (instance, property of a type in *kinds*) with an exact reference value and
-    at most *max_states* states (index.json's count), from each family's index.json in
-    *folder*."""
+    at most *max_states* states (index.json's count), from each family's index.json
+    below *root* (:data:`QCOMP` or :data:`QCOMP_DTMC`)."""
     out = []
     for fam in families:
-        index = _index(folder / fam / "index.json")
+        index = _index(root / fam / "index.json")
         wanted = {p["name"]: p["type"] for p in index["properties"] if p.get("type") in kinds}
         for f in index["files"]:
             originals = f.get("original-file", [])
-            model = next((folder / fam / o for o in originals
+            model = next((root / fam / o for o in originals
                           if o.endswith((".prism", ".nm", ".pm"))), None)
-            props = next((folder / fam / o for o in originals
+            props = next((root / fam / o for o in originals
                           if o.endswith((".props", ".prctl", ".pctl"))), None)
             if model is None or props is None or not model.exists() or not props.exists():
                 continue
@@ -152,7 +152,7 @@ def reward_instances(max_states: int = MAX_REWARD_STATES) -> list[PropInstance]:
     most *max_states* states."""
     out = []
     for folder, fam in REWARD_FAMILIES:
-        out += qcomp_instances((fam,), max_states, kinds=REWARD_KINDS, folder=SHARED / folder)
+        out += qcomp_instances((fam,), max_states, SHARED / folder, kinds=REWARD_KINDS)
     return out
 
 
