@@ -399,24 +399,43 @@ def _iterate(system: _System, cur: np.ndarray, *, minimize: bool, lin: str, fmt:
 
 
 def _certify(system: _System, v: np.ndarray, cur: np.ndarray, *, minimize: bool,
-             bounds: tuple[float, float] = (0.0, 1.0), scale: float = 1.0
-             ) -> tuple[float, np.ndarray, np.ndarray]:
+             bounds: tuple[float, float] = (0.0, 1.0), scale: float = 1.0,
+             rounding: bool = False) -> tuple[float, np.ndarray, np.ndarray]:
     """``(δ, lower, upper)``: the smallest δ = scale * 10**e (e in :data:`CERTIFY_EXPONENTS`)
     for which ``v - δ`` and ``v + δ``, clipped to *bounds*, pass the fixpoint checks of
     the module docstring for the policy *cur*; ``inf`` and the whole range if none does.
-    *scale* may be a vector (a half-width per state; δ is then that vector)."""
+    *scale* may be a vector (a half-width per state; δ is then that vector). With
+    *rounding* the checks have no slack but a bound on the rounding of each row's
+    ``b + P x`` (a few units in the last place of ``|b| + P |x|``), so that they hold in
+    exact arithmetic (as an expected reward needs: its systems may be so ill-conditioned
+    that a fixed slack, times their condition, is no bound at all)."""
     b, P, grp = system.b, system.P, system.grp
     floor, ceiling = bounds
+    slack = 0.0 if rounding else CHECK_SLACK
+    if rounding:
+        width = int(np.max(np.diff(P.indptr), initial=0)) if len(P.indptr) > 1 else 0
+        rnd = (width + 4) * 2.0 ** -53
+        absb = np.abs(b)
+
+    def row(x: np.ndarray, pol: bool, up: bool) -> np.ndarray:
+        """``b + P x`` (rows of the policy, or all), rounded away from the check."""
+        bb, pp = (b[cur], P[cur]) if pol else (b, P)
+        t = bb + pp @ x
+        if not rounding:
+            return t
+        err = rnd * ((absb[cur] if pol else absb) + pp @ np.abs(x))
+        return t + err if up else t - err
+
     for exp in CERTIFY_EXPONENTS:
         delta = scale * 10.0 ** exp
         lo = np.maximum(v - delta, floor)
         hi = np.minimum(v + delta, ceiling)
         if minimize:   # lo below the Bellman minimum, hi above the policy's operator
-            ok = (np.all(b + P @ lo >= lo[grp] - CHECK_SLACK)
-                  and np.all(b[cur] + P[cur] @ hi <= hi + CHECK_SLACK))
+            ok = (np.all(row(lo, False, False) >= lo[grp] - slack)
+                  and np.all(row(hi, True, True) <= hi + slack))
         else:          # lo below the policy's operator, hi above the Bellman maximum
-            ok = (np.all(b[cur] + P[cur] @ lo >= lo - CHECK_SLACK)
-                  and np.all(b + P @ hi <= hi[grp] + CHECK_SLACK))
+            ok = (np.all(row(lo, True, False) >= lo - slack)
+                  and np.all(row(hi, False, True) <= hi[grp] + slack))
         if ok:
             return delta, lo, hi
     k = len(v)

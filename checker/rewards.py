@@ -242,9 +242,9 @@ def _solve(mdp: MDP, r: np.ndarray, maybe: np.ndarray, allowed: np.ndarray, inf:
         cls, n_cls, n_groups = _classes(n, ms, groups)
         q, rows_reward, row_class = _quotient(mdp, r, cls, n_cls, n_groups, allowed,
                                               internal, stop)
-        v, lo, hi, iterations = _policy_solve(q, rows_reward, row_class, n_cls, minimize)
+        v, lo, hi, iterations, method = _policy_solve(q, rows_reward, row_class, n_cls,
+                                                      minimize)
         values[ms], lower[ms], upper[ms] = v[cls[ms]], lo[cls[ms]], hi[cls[ms]]
-        method = "policy"
         fin = np.isfinite(upper[ms])
         delta = float(max(np.max(values[ms] - lower[ms]), np.max(np.where(fin, upper[ms] - values[ms], 0.0))))
     for a in (values, lower, upper, inf):
@@ -319,15 +319,15 @@ def _quotient(mdp: MDP, r: np.ndarray, cls: np.ndarray, n_cls: int, n_groups: in
 
 
 def _policy_solve(q: MDP, rew: np.ndarray, row_cls: np.ndarray, k: int, minimize: bool
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, str]:
     """Policy iteration and certification on the quotient (exit: state *k*); values,
-    bounds and steps per class."""
-    from checker.reach import _certify, _iterate, _maybe_system, _System
+    bounds and steps per class, and the method (``"policy"``, ``"policy+exact"``)."""
+    from checker.reach import _iterate, _maybe_system, _System
 
     top = float(rew.max()) if len(rew) else 0.0
     if top == 0.0:
         z = np.zeros(k)
-        return z, z.copy(), z.copy(), 0
+        return z, z.copy(), z.copy(), 0, "policy"
     scale = 2.0 ** math.ceil(math.log2(top))     # exact: b and the values scaled back
     exit_ = np.zeros(k + 1, dtype=bool)
     exit_[k] = True
@@ -349,25 +349,33 @@ def _policy_solve(q: MDP, rew: np.ndarray, row_cls: np.ndarray, k: int, minimize
     cur, v, _q, iterations = _iterate(system, cur, minimize=minimize, lin=lin, fmt=fmt,
                                       relative=True)
     v = np.maximum(v, 0.0)
-    delta, lo, hi = _bounds(system, v, cur, minimize, lin, fmt)
+    delta, lo, hi = _bounds(system, v, cur, minimize, lin)
     if lin == "iterative" and not _tight(delta, v):
         from checker.reach import _evaluate
 
-        v = np.maximum(_evaluate(system, cur, "direct", fmt, None)[0], 0.0)
-        delta, lo, hi = _bounds(system, v, cur, minimize, "direct", fmt)
+        v = np.maximum(_evaluate(system, cur, "direct", "csc", None)[0], 0.0)
+        delta, lo, hi = _bounds(system, v, cur, minimize, "direct")
+    how = "policy"
+    if not _tight(delta, v) and k <= EXACT_STATES:
+        exact = _exact(system, cur, minimize)
+        if exact is not None:
+            v, lo, hi, steps = exact
+            iterations += steps
+            how = "policy+exact"
     if not np.all(np.isfinite(hi)):
         log.warning("could not certify expected-reward values; reporting the bounds [0, inf)")
-    return v * scale, lo * scale, hi * scale, iterations
+    return v * scale, lo * scale, hi * scale, iterations, how
 
 
 def _tight(delta, v: np.ndarray) -> bool:
     return bool(np.all(np.asarray(delta) <= TIGHT * max(float(v.max()), 1e-300)))
 
 
-def _bounds(system, v: np.ndarray, cur: np.ndarray, minimize: bool, lin: str, fmt: str):
-    """:func:`checker.reach._certify` with δ relative to the largest value, else with δ by
-    the policy's expected steps (see the module docstring). The checks run on the system
-    scaled by a power of two to a largest value of 1 (their slack is absolute)."""
+def _bounds(system, v: np.ndarray, cur: np.ndarray, minimize: bool, lin: str):
+    """:func:`checker.reach._certify` with δ proportional to the policy's expected steps
+    from each state (one more solve; see the module docstring), its checks made with a
+    bound on their rounding (no slack). They run on the system scaled by a power of two
+    to a largest value of 1."""
     from checker.reach import _certify, _solve as solve_linear, _System
 
     top = float(v.max())
@@ -375,24 +383,112 @@ def _bounds(system, v: np.ndarray, cur: np.ndarray, minimize: bool, lin: str, fm
         return 0.0, v.copy(), v.copy()
     unit = 2.0 ** math.ceil(math.log2(top))
     unit_sys = _System(system.b / unit, system.P, system.grp, system.starts)
-    u = v / unit
-
-    def certify(scale):
-        d, lo, hi = _certify(unit_sys, u, cur, minimize=minimize, bounds=(0.0, math.inf),
-                             scale=scale)
-        return np.asarray(d) * unit, lo * unit, hi * unit
-
-    delta, lo, hi = certify(top / unit)
-    if _tight(delta, v):
-        return delta, lo, hi
+    fmt = "csr" if lin == "iterative" else "csc"
     a = (sp.identity(len(v), format=fmt) - system.P[cur]).asformat(fmt)
     steps = solve_linear(a, np.ones(len(v)), lin)
-    if np.all(np.isfinite(steps)) and float(steps.min()) > 0.0:
-        d2, lo2, hi2 = certify(steps * (top / unit / float(steps.max())))
-        if np.all(np.isfinite(hi2)) and (not np.all(np.isfinite(hi)) or
-                                         float(np.max(hi2 - lo2)) < float(np.max(hi - lo))):
-            return d2, lo2, hi2
-    return delta, lo, hi
+    if not (np.all(np.isfinite(steps)) and float(steps.min()) > 0.0):
+        return math.inf, np.zeros(len(v)), np.full(len(v), math.inf)
+    d, lo, hi = _certify(unit_sys, v / unit, cur, minimize=minimize, bounds=(0.0, math.inf),
+                         scale=steps * (top / unit / float(steps.max())), rounding=True)
+    return np.asarray(d) * unit, lo * unit, hi * unit
+
+
+#: systems of at most this many states whose floating-point bounds are not tight are
+#: solved again in exact rational arithmetic (policy iteration with exact evaluations)
+EXACT_STATES = 5_000
+#: ... unless the elimination fills in more than this many entries
+EXACT_FILL = 2_000_000
+
+
+def _exact(system, cur: np.ndarray, minimize: bool
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int] | None:
+    """Policy iteration in rational arithmetic from *cur* (each evaluation an exact sparse
+    elimination of ``(I - P_cur) x = b`` over the model's probabilities as stored, each
+    improvement exact): the values rounded to floats and bounds one rounding away, or
+    None when an elimination fills in more than :data:`EXACT_FILL` entries. For the rare
+    systems floating point cannot solve (haddad-monmege: expected times of 2^300)."""
+    from fractions import Fraction
+
+    P = sp.csr_array(system.P)
+    k = len(system.starts)
+    n_rows = P.shape[0]
+    bq = [Fraction(float(x)) for x in system.b]
+    rows = [dict(zip(P.indices[P.indptr[r]:P.indptr[r + 1]].tolist(),
+                     (Fraction(float(x)) for x in P.data[P.indptr[r]:P.indptr[r + 1]])))
+            for r in range(n_rows)]
+    ends = np.append(system.starts, n_rows).tolist()
+    cur = [int(c) for c in cur]
+    steps = 0
+    while True:
+        steps += 1
+        x = _exact_solve([rows[c] for c in cur], [bq[c] for c in cur], k)
+        if x is None:
+            return None
+        changed = False
+        for s in range(k):
+            best, arg = None, cur[s]
+            for r in range(ends[s], ends[s + 1]):
+                qv = bq[r] + sum(p * x[j] for j, p in rows[r].items())
+                if best is None or (qv < best if minimize else qv > best):
+                    best, arg = qv, r
+            here = bq[cur[s]] + sum(p * x[j] for j, p in rows[cur[s]].items())
+            if (best < here) if minimize else (best > here):
+                cur[s], changed = arg, True
+        if not changed:
+            break
+    v = np.array([float(t) for t in x])
+    lo = np.array([f if Fraction(f) <= t else math.nextafter(f, -math.inf)
+                   for f, t in zip(v.tolist(), x)])
+    hi = np.array([f if Fraction(f) >= t else math.nextafter(f, math.inf)
+                   for f, t in zip(v.tolist(), x)])
+    return v, np.maximum(lo, 0.0), hi, steps
+
+
+def _exact_solve(rows: list[dict], b: list, k: int) -> list | None:
+    """``x = b + P x`` exactly: Gaussian elimination of ``(I - P)`` in the natural order,
+    rows as dicts; None past :data:`EXACT_FILL` entries."""
+    from fractions import Fraction
+
+    a = []
+    for i, r in enumerate(rows):
+        row = {j: -p for j, p in r.items() if j != i}
+        row[i] = 1 - r.get(i, Fraction(0))
+        a.append(row)
+    rhs = list(b)
+    col: dict[int, set] = {}
+    for i, row in enumerate(a):
+        for j in row:
+            col.setdefault(j, set()).add(i)
+    fill = sum(len(r) for r in a)
+    for i in range(k):
+        piv = a[i].get(i)
+        if not piv:
+            return None        # (I - P) of a proper policy is nonsingular)
+        for r in sorted(col.get(i, ())):
+            if r <= i:
+                continue
+            f = a[r].pop(i) / piv
+            col[i].discard(r)
+            for j, val in a[i].items():
+                if j == i:
+                    continue
+                new = a[r].get(j, 0) - f * val
+                if new:
+                    if j not in a[r]:
+                        fill += 1
+                        col.setdefault(j, set()).add(r)
+                    a[r][j] = new
+                elif j in a[r]:
+                    del a[r][j]
+                    col[j].discard(r)
+            rhs[r] -= f * rhs[i]
+            if fill > EXACT_FILL:
+                return None
+    x: list = [Fraction(0)] * k
+    for i in range(k - 1, -1, -1):
+        t = rhs[i] - sum(val * x[j] for j, val in a[i].items() if j != i)
+        x[i] = t / a[i][i]
+    return x
 
 
 def _check_bounds(v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
