@@ -1387,7 +1387,7 @@ def discounted_value(mdp: MDP, state_rewards: np.ndarray, action_rewards: np.nda
     if sign < 0:
         v, lo, hi = -v, -hi, -lo
     if np.all(sign * b >= 0.0):        # non-negative rewards: non-negative values
-        lo = np.maximum(lo, 0.0)
+        v, lo = np.maximum(v, 0.0), np.maximum(lo, 0.0)
     finite = np.isfinite(lo) & np.isfinite(hi)
     if not finite.all():
         logger.warning("could not certify the discounted values; reporting infinite bounds")

@@ -8,6 +8,13 @@ and sometimes an ``init ... endinit`` block, a DTMC type or a missing type
 keyword. Every assignment stays in range (``min``/``max``/``mod``), no
 synchronising command writes the global, and ``mod`` only sees values >= 0
 (Storm 2.0 computes ``mod(-6, 3)`` as 3).
+
+With ``rewards=True`` the program also has three reward structures, ``"mixed"`` (state
+and action rewards), ``"act"`` (action rewards of labelled and unlabelled commands) and
+``"st"`` (state rewards), with non-negative values (fractions, and expressions over the
+variables), and a command ``[] true -> true`` that leaves no state without one: Storm
+gives the self-loop it adds to a deadlock state no reward, PRISM and ltlmdp the state's
+(the structures come in this order: see ``tests/test_prism_reward_structures.py``).
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ class Generated:
     dtmc: bool
     init_block: bool
     notes: list[str] = field(default_factory=list)
+    rewards: list[str] = field(default_factory=list)
 
 
 def _cmp(rng, var: str, hi: int) -> str:
@@ -59,7 +67,21 @@ def _value(rng, var: str, hi: int, readable: list[tuple[str, int]]) -> str:
     ]))
 
 
-def random_program(seed: int) -> Generated:
+REWARD_VALUES = ["1", "2", "1/2", "3/4", "x1 + 1", "(g > 1 ? 3 : 1/3)", "TT", "p"]
+
+
+def _reward_items(rng, ints, bools, actions: list[str], n_state: int, n_action: int) -> list[str]:
+    items = []
+    for _ in range(n_state):
+        items.append(f"  {_guard(rng, ints, bools)} : {rng.choice(REWARD_VALUES)};")
+    for _ in range(n_action):
+        act = str(rng.choice(actions))
+        guard = "true" if rng.random() < 0.4 else _guard(rng, ints, bools)
+        items.append(f"  [{act}] {guard} : {rng.choice(REWARD_VALUES)};")
+    return items
+
+
+def random_program(seed: int, *, rewards: bool = False) -> Generated:
     rng = np.random.default_rng(seed)
     n_mod = int(rng.integers(2, 4))
     dtmc = rng.random() < 0.25
@@ -79,6 +101,7 @@ def random_program(seed: int) -> Generated:
         ints_all.append((f"x{m}", 2 if m != 2 else 3))
         bools_all.append(f"f{m}")
     modules = []
+    used: set[str] = set()       # the actions of commands (a reward may only name those)
     for m in range(1, n_mod + 1):
         if m == 2 and n_mod >= 2:
             continue   # module 2 is a renamed copy of module 1, made below
@@ -87,6 +110,10 @@ def random_program(seed: int) -> Generated:
                 f"  {f} : bool" + ("" if init_block else f" init {'true' if rng.random() < 0.5 else 'false'}") + ";"]
         for _ in range(int(rng.integers(2, 5))):
             act = str(rng.choice(actions + ["", ""]))
+            if act:
+                used.add(act)
+                if m == 1 and n_mod >= 2:      # the renamed copy swaps a and b
+                    used.add({"a": "b", "b": "a"}.get(act, act))
             guard = _guard(rng, ints_all + [("TT", 3)], bools_all)
             if rng.random() < 0.2:
                 guard += " & !busy"
@@ -105,6 +132,8 @@ def random_program(seed: int) -> Generated:
                 pa, pb = PROBS[int(rng.integers(len(PROBS)))]
                 rhs = f"{pa} : {ups[0]} + {pb} : {ups[1]}"
             body.append(f"  [{act}] {guard} -> {rhs};")
+        if rewards and m == 1:
+            body.append("  [] true -> true;")   # no deadlock (see the module docstring)
         modules.append((m, f"module M{m}\n" + "\n".join(body) + "\nendmodule"))
     lines += [text for _, text in modules]
     if n_mod >= 2:
@@ -116,6 +145,15 @@ def random_program(seed: int) -> Generated:
     lines.append(f'label "l1" = {_guard(rng, ints_all, bools_all)};')
     lines.append(f'label "l2" = {_guard(rng, ints_all, bools_all)};')
     lines.append('label "l3" = busy | g = 3;')
+    reward_names = []
+    if rewards:
+        rrng = np.random.default_rng([seed, 7])    # (the program above as without rewards)
+        for name, n_state, n_action in (("mixed", int(rrng.integers(1, 3)), int(rrng.integers(1, 3))),
+                                        ("act", 0, int(rrng.integers(1, 4))),
+                                        ("st", int(rrng.integers(1, 3)), 0)):
+            items = _reward_items(rrng, ints_all, bools_all, sorted(used) + [""], n_state, n_action)
+            lines.append(f'rewards "{name}"\n' + "\n".join(items) + "\nendrewards")
+            reward_names.append(name)
     if init_block:
         lines.append("init x1 <= 1 & g < 2 endinit")
     # Storm wants the type first and each constant defined before it is used
@@ -124,4 +162,4 @@ def random_program(seed: int) -> Generated:
     if header:
         lines.insert(int(rng.integers(0, len(lines) + 1)), header)  # the type may come after declarations
     return Generated("\n".join(lines) + "\n", "\n".join(storm_lines) + "\n", constants, labels, dtmc,
-                     init_block)
+                     init_block, rewards=reward_names)
