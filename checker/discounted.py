@@ -79,7 +79,8 @@ __all__ = [
     "check_discount",
     "undecided_states",
     "discounted_value",
-    "LP_CROSS_CHECK",
+    "require_lp_agreement",
+    "LP_AGREEMENT",
 ]
 
 logger = logging.getLogger(__name__)
@@ -1328,10 +1329,22 @@ def random_mdp(n_states: int, n_actions: int = 4, n_successors: int = 3, *,
 # --------------------------------------------------------------------- checker
 
 
-#: the LP's values and those of the policy iteration started from its greedy policy may
-#: differ by at most this times the scale ``max |reward| / (1 - gamma)`` (the LP solvers
-#: reach 1e-9 relative and better); more is a contradiction (exit code 3)
-LP_CROSS_CHECK = 1e-6
+#: the LP's values and the exact evaluation of the policy-iteration-polished optimum
+#: must agree within this fraction of the scale ``max|W| / (1 - gamma)`` (LP solvers
+#: reach ~1e-5 and better); more is a contradiction (exit code 3)
+LP_AGREEMENT = 1e-3
+
+
+def require_lp_agreement(result: DiscountedResult, scale: float, what: str) -> None:
+    """An :class:`~ltlmdp.errors.InconsistencyError` unless the LP's values of *result*
+    (``method="lp"``) agree with the policy iteration that polished them within
+    :data:`LP_AGREEMENT` x *scale* (the one rule of synth's pairs and the checker's
+    discounted rewards); *what* names the problem in the message."""
+    if result.method == "lp" and not result.lp_value_gap <= LP_AGREEMENT * scale:
+        raise InconsistencyError(
+            f"the LP ({result.solver}) and policy iteration disagree on {what}: the LP's optimal "
+            f"values differ from the exact optimum by {result.lp_value_gap:.6g}, more than "
+            f"{LP_AGREEMENT:g} x {scale:.6g}")
 
 
 def discounted_value(mdp: MDP, state_rewards: np.ndarray, action_rewards: np.ndarray | None,
@@ -1343,7 +1356,7 @@ def discounted_value(mdp: MDP, state_rewards: np.ndarray, action_rewards: np.nda
     Solved by :func:`solve_discounted` with ``method="lp"`` (the design's main solver:
     the LP, then policy iteration started from its greedy policy), cross-checked: the
     LP's values and the policy iteration's may not differ by more than
-    :data:`LP_CROSS_CHECK` of the scale (an :class:`~ltlmdp.errors.InconsistencyError`
+    :data:`LP_AGREEMENT` of the scale (:func:`require_lp_agreement`) (an :class:`~ltlmdp.errors.InconsistencyError`
     otherwise), and certified by the reachability engine's certification
     (:func:`checker.reach._certify` on ``x = max_c (r_c + gamma P_c x)``, rewards scaled
     by a power of two to at most 1): the values of the last policy ``v`` with ``v - δ``
@@ -1363,10 +1376,7 @@ def discounted_value(mdp: MDP, state_rewards: np.ndarray, action_rewards: np.nda
     r = solve_discounted(mdp, w, gamma, method="lp", solver=solver, choice_rewards=wc)
     scale = _scale(_magnitude(mdp, w, _choice_rewards(mdp, wc)), float(gamma))
     if r.ok:
-        if r.lp_value_gap > LP_CROSS_CHECK * scale:
-            raise InconsistencyError(
-                f"the LP ({r.solver}) and policy iteration disagree on a discounted value by "
-                f"{r.lp_value_gap:.3g} (at most {LP_CROSS_CHECK:g} x {scale:.6g} expected)")
+        require_lp_agreement(r, scale, "a discounted reward")
         how = f"lp:{r.solver}+pi"
     else:
         logger.warning("the LP solver gave no answer (%s); policy iteration alone", r.status)

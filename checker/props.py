@@ -418,9 +418,9 @@ class PropertyChecker:
             r = rw.state_rewards(m, name)
         else:
             r = rw.choice_rewards(m, name)
-        if path.op != "I" and np.any(r < 0):
+        if (path.op == "F" or (path.op == "C" and steps is None and g is None)) and np.any(r < 0):
             raise PropertyError(f'reward structure "{name}" has negative rewards (supported for '
-                                "I=k only)")
+                                "I=k, C<=k and the discounted rewards)")
         if path.op == "F":
             res = rw.reachability_reward(m, target, r, minimize=minimize)
             kind = "expected-time" if op.op == "T" else "reward-reachability"
@@ -449,7 +449,7 @@ class PropertyChecker:
         if res.method not in ("steps",) and not kind.startswith("reward-discounted"):
             kind += f":{res.method}"
         out = (np.asarray(res.values), np.asarray(res.lower), np.asarray(res.upper))
-        _check_reward_vector(*out, f"{op.op}[{path}]", negative=path.op == "I")
+        _check_reward_vector(*out, f"{op.op}[{path}]", negative=bool(np.any(r < 0)))
         self._rewards[key] = (out, kind)
         self._methods.append(kind)
         return out

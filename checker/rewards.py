@@ -294,22 +294,27 @@ def _quotient(mdp: MDP, r: np.ndarray, cls: np.ndarray, n_cls: int, n_groups: in
                                  "reward system have no choice left (the graph precomputation "
                                  "and the end components disagree)")
     lens_c = (mdp.indptr[ch + 1] - mdp.indptr[ch]).astype(np.int64)
-    lens = np.concatenate([lens_c, np.ones(n_stop, dtype=np.int64)])[order]
     t = concat_ranges(mdp.indptr[ch], lens_c)
     succ_c = cls[mdp.succ[t]]
     succ_c = np.where(succ_c >= 0, succ_c, n_cls)          # a state of value 0: the exit
-    # the rows' transitions in the new row order
-    row_of_t = np.repeat(np.arange(len(ch) + n_stop), np.concatenate([lens_c, np.ones(n_stop, dtype=np.int64)]))
-    all_succ = np.concatenate([succ_c, np.full(n_stop, n_cls, dtype=np.int64)])
-    all_prob = np.concatenate([mdp.prob[t], np.ones(n_stop)])
-    rank = np.empty(len(order), dtype=np.int64)
-    rank[order] = np.arange(len(order))
-    t_order = np.argsort(rank[row_of_t], kind="stable")
+    # the pool of transitions: the kept choices' in their order, then one per stop row;
+    # the rows in class order gather their segments from it (no sort of transitions)
+    pool_succ = np.concatenate([succ_c, np.full(n_stop, n_cls, dtype=np.int64)])
+    pool_prob = np.concatenate([mdp.prob[t], np.ones(n_stop)])
+    del t, succ_c
+    lens_all = np.concatenate([lens_c, np.ones(n_stop, dtype=np.int64)])
+    pool_start = np.concatenate([[0], np.cumsum(lens_all)[:-1]])
+    lens = lens_all[order]
+    if np.array_equal(order, np.arange(len(order))):
+        pick = slice(None)
+    else:
+        pick = concat_ranges(pool_start[order], lens)
     n_rows = len(order)
     row_starts = np.concatenate([[0], np.cumsum(counts), [n_rows + 1]])
     indptr = np.concatenate([[0], np.cumsum(lens), [int(lens.sum()) + 1]])
-    succ = np.concatenate([all_succ[t_order], [n_cls]])
-    prob = np.concatenate([all_prob[t_order], [1.0]])
+    succ = np.concatenate([pool_succ[pick], [n_cls]])
+    prob = np.concatenate([pool_prob[pick], [1.0]])
+    del pool_succ, pool_prob
     q = MDP.from_trusted_arrays(row_starts.astype(index_dtype(n_rows + 1)),
                                 indptr.astype(index_dtype(len(succ))),
                                 succ.astype(index_dtype(n_cls + 1)), prob,
@@ -372,25 +377,67 @@ def _tight(delta, v: np.ndarray) -> bool:
 
 
 def _bounds(system, v: np.ndarray, cur: np.ndarray, minimize: bool, lin: str):
-    """:func:`checker.reach._certify` with δ proportional to the policy's expected steps
-    from each state (one more solve; see the module docstring), its checks made with a
-    bound on their rounding (no slack). They run on the system scaled by a power of two
-    to a largest value of 1."""
-    from checker.reach import _certify, _solve as solve_linear, _System
+    """:func:`checker.reach._certify` with δ proportional to expected steps (see the module
+    docstring), its checks made with a bound on their rounding (no slack), on the system
+    scaled by a power of two to a largest value of 1.
+
+    The steps are the largest expected number of steps over the policies made of the
+    rows that tie with the optimum (within :data:`TIE` of the largest value; the policy's
+    own rows among them): each of those rows then has a margin of δ per step in the
+    checks, which a tie (another optimal choice, whose residual is rounding either way)
+    needs, and the other rows their own margin beyond the tie tolerance."""
+    from checker.reach import _certify, _iterate, _System
 
     top = float(v.max())
     if top <= 0.0:
         return 0.0, v.copy(), v.copy()
     unit = 2.0 ** math.ceil(math.log2(top))
     unit_sys = _System(system.b / unit, system.P, system.grp, system.starts)
-    fmt = "csr" if lin == "iterative" else "csc"
-    a = (sp.identity(len(v), format=fmt) - system.P[cur]).asformat(fmt)
-    steps = solve_linear(a, np.ones(len(v)), lin)
-    if not (np.all(np.isfinite(steps)) and float(steps.min()) > 0.0):
+    u = v / unit
+    steps = _tie_steps(unit_sys, u, cur, minimize, lin)
+    if steps is None:
         return math.inf, np.zeros(len(v)), np.full(len(v), math.inf)
-    d, lo, hi = _certify(unit_sys, v / unit, cur, minimize=minimize, bounds=(0.0, math.inf),
+    d, lo, hi = _certify(unit_sys, u, cur, minimize=minimize, bounds=(0.0, math.inf),
                          scale=steps * (top / unit / float(steps.max())), rounding=True)
     return np.asarray(d) * unit, lo * unit, hi * unit
+
+
+#: rows whose residual is within this (relative to the largest value) tie with the optimum
+TIE = 1e-10
+
+
+def _tie_steps(system, u: np.ndarray, cur: np.ndarray, minimize: bool, lin: str
+               ) -> np.ndarray | None:
+    """The largest expected number of steps to the exit over the policies of the rows that
+    tie with the optimum (policy iteration of the reachability engine, from *cur*); the
+    policy's own expected steps when those policies are not all proper; None when not
+    even those are finite."""
+    from checker.reach import _evaluate, _iterate, _System
+    from ltlmdp.errors import SolverError
+
+    fmt = "csr" if lin == "iterative" else "csc"
+    r = system.b + system.P @ u - u[system.grp]
+    tie = (r <= TIE) if minimize else (r >= -TIE)
+    tie[cur] = True
+    rows = np.flatnonzero(tie)
+    k = len(system.starts)
+    grp = system.grp[rows]
+    sub = _System(np.ones(len(rows)), system.P[rows], grp,
+                  np.searchsorted(grp, np.arange(k, dtype=grp.dtype)))
+    start = np.searchsorted(rows, cur)
+    try:
+        if len(rows) > k:
+            steps = _iterate(sub, start, minimize=False, lin=lin, fmt=fmt, relative=True)[1]
+        else:
+            steps = _evaluate(sub, start, lin, fmt, None)[0]
+    except SolverError:
+        try:
+            steps = _evaluate(sub, start, lin, fmt, None)[0]
+        except SolverError:
+            return None
+    if not (np.all(np.isfinite(steps)) and float(steps.min()) > 0.0):
+        return None
+    return steps
 
 
 #: systems of at most this many states whose floating-point bounds are not tight are
@@ -540,15 +587,17 @@ def cumulative_reward(mdp: MDP, rewards: np.ndarray, steps: int, *, minimize: bo
                       discount: float | None = None) -> RewardResult:
     """The maximal (or minimal) expected reward of the first *steps* steps (PRISM's
     ``C<=k``; with *discount* ``g`` the reward of step ``i`` counts ``g**i``, Storm's
-    ``C<=k discount=g``), by *steps* steps of value iteration."""
-    r = _check_rewards(mdp, rewards)
+    ``C<=k discount=g``), by *steps* steps of value iteration (rewards of any sign)."""
+    r = np.asarray(rewards, dtype=np.float64)
+    if r.shape != (mdp.n_choices,) or not np.all(np.isfinite(r)):
+        raise ValueError("rewards must be finite, one per choice")
     if steps < 0:
         raise ValueError(f"negative step bound {steps}")
     dtmc = mdp.n_choices == mdp.n_states
     st = _Steps(mdp, minimize and not dtmc)
     g = 1.0 if discount is None else float(discount)
     x, err, done = st.run(np.zeros(mdp.n_states), r, steps, g)
-    return _stepped(x, err, done)
+    return _stepped(x, err, done, floor=0.0 if np.all(r >= 0) else None)
 
 
 def instantaneous_reward(mdp: MDP, state_reward: np.ndarray, steps: int, *,

@@ -45,7 +45,8 @@ import numpy as np
 import checker
 from ltlmdp.errors import AutomatonError, InconsistencyError, ParameterError, SolverError
 from ltlmdp.product import Product, build_product
-from synth.discounted import MAX_SCALE, DiscountedResult, check_discount, solve_discounted
+from synth.discounted import (LP_AGREEMENT, MAX_SCALE, DiscountedResult, check_discount,
+                              require_lp_agreement, solve_discounted)
 
 __all__ = [
     "rabin_rewards",
@@ -64,9 +65,6 @@ logger = logging.getLogger(__name__)
 
 #: certified probability and Pmax are taken as equal within this (when Pmax is not 1 by graph)
 REACHED_TOLERANCE = 1e-9
-#: the LP's values and the exact evaluation of the policy-iteration-polished optimum
-#: must agree within this fraction of ``max|W| / (1 - gamma)`` (LP solvers reach ~1e-5)
-LP_AGREEMENT = 1e-3
 #: the discount factors of the default search schedule
 DEFAULT_GAMMAS: tuple[float, ...] = (0.9, 0.99, 0.999, 0.9999)
 #: PI's first solve starts from the greedy policy of at most this many VI sweeps (see
@@ -296,13 +294,8 @@ def synthesize_pair(product: Product, pair: int, *, method: Literal["lp", "pi", 
         raise SolverError(
             f"the {method} solve of pair {pair} (gamma={gamma}, w_bad={w_bad}) returned status "
             f"{res.status!r}; no policy to certify")
-    if res.method == "lp":
-        scale = max(1.0, float(np.max(np.abs(w), initial=0.0)) / (1.0 - float(gamma)))
-        if not res.lp_value_gap <= LP_AGREEMENT * scale:
-            raise InconsistencyError(
-                f"the LP ({res.solver}) and policy iteration disagree on pair {pair} "
-                f"(gamma={gamma}, w_bad={w_bad}): the LP's optimal values differ from the exact "
-                f"optimum by {res.lp_value_gap:.6g}, more than {LP_AGREEMENT:g} x {scale:.6g}")
+    scale = max(1.0, float(np.max(np.abs(w), initial=0.0)) / (1.0 - float(gamma)))
+    require_lp_agreement(res, scale, f"pair {pair} (gamma={gamma}, w_bad={w_bad})")
     ver = checker.verify_policy(product, res.policy)
     return PairResult(
         index=int(pair), gamma=float(gamma), w_good=float(w_good), w_bad=float(w_bad),

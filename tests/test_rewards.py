@@ -207,3 +207,54 @@ def test_reward_errors_are_per_property(tmp_path):
     assert 'no reward structure "nope"' in lines[0] and "index 3 is out of range" in lines[1]
     assert "R=? needs a DTMC" in lines[2] and "Result: [2, 2]" in lines[3]
     assert rc == 2 and "3 of 4 properties could not be checked" in err
+
+
+def test_the_discounted_property_is_synths_objective():
+    """``R{"moves"}max=? [ Cdiscount=0.98 ]`` on the shipped robot (1 per move, an action
+    reward) is the discounted utility synth optimises, by the same code
+    (checker.discounted), with bounds; the minimum (reach the charger, then charge for
+    free) as minus synth's maximum of the negated rewards."""
+    from ltlmdp.io import example_path
+    from synth.discounted import solve_discounted
+
+    m = read_prism(example_path("robot.nm"), {"N": 8})
+    moves = np.asarray(m.action_rewards["moves"])
+    zero = np.zeros(m.n_states)
+    for query, sign in (("max", 1.0), ("min", -1.0)):
+        rc, out, err = run_cli(["check", "example:robot.nm", "--const", "N=8", "--prop",
+                                f'R{{"moves"}}{query}=? [ Cdiscount=0.98 ]', "--json"])
+        assert rc == 0, err
+        (p,) = json.loads(out)["properties"]
+        lo, hi = p["bounds"]
+        assert lo <= p["value"] <= hi and hi - lo <= 1e-9 * p["value"]
+        for method in ("lp", "pi"):
+            ref = solve_discounted(m, zero, 0.98, method=method, choice_rewards=sign * moves)
+            assert ref.ok
+            assert p["value"] == pytest.approx(sign * float(ref.values[m.initial]), rel=1e-12)
+            assert lo <= sign * float(ref.values[m.initial]) <= hi
+        if query == "max":
+            assert p["value"] == pytest.approx(50.0, rel=1e-12)   # it can always move on
+        else:
+            assert 5.0 < p["value"] < 50.0
+
+
+def test_the_gridworld_products_discounted_value_is_synths():
+    """The paper's grid world and GF A & GF B & G !C: the product with its pair's reward
+    W (w_G 500, w_B -500) as a reward structure; Cdiscount at gamma 0.98 equals the value
+    synth reports for the pair (signed rewards: the discounted forms take them)."""
+    from dataclasses import replace
+
+    from ltlmdp import build_product
+    from ltlmdp.models.gridworld import gridworld
+    from synth.rabin_reward import rabin_rewards, synthesize_pair
+    from test_synth_rabin import gfa_gfb_gnotc
+
+    prod = build_product(gridworld(), gfa_gfb_gnotc())
+    w = rabin_rewards(prod, 0, 500.0, -500.0)
+    model = replace(prod.mdp, state_rewards={"W": w})
+    for method in ("lp", "pi"):
+        pair = synthesize_pair(prod, 0, method=method, gamma=0.98)
+        (r,) = check_properties(model, resolve(parse_properties('R{"W"}max=? [ Cdiscount=0.98 ]'),
+                                               model))
+        assert r.error is None and r.value == pytest.approx(pair.value_initial, rel=1e-12)
+        assert r.bounds[0] <= pair.value_initial <= r.bounds[1]
