@@ -327,6 +327,11 @@ def main(argv: list[str] | None = None) -> int:
     pr.add_argument("--out", default="bench-out", help="output folder (default: bench-out)")
     pr.add_argument("--rounds", type=int, default=0, help="interleaved rounds (default 2; 1 with --quick)")
     pr.add_argument("--only", default=None, help="only instances whose name contains this text")
+    pr.add_argument("--kind", choices=("all", "reach", "rewards"), default="all",
+                    help="the probabilistic-reachability instances, the expected rewards and "
+                         "steps, or both (default)")
+    pr.add_argument("--min-states", type=int, default=0,
+                    help="only instances of at least this many states (index.json's count)")
     pr.add_argument("--timeout", type=float, default=900.0, help="time limit of each run in seconds")
     pr.add_argument("--no-storm", action="store_true", help="ltlmdp alone (values against the references)")
     pr.set_defaults(func=bench_props.run)

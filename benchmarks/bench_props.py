@@ -298,9 +298,13 @@ def run(args: argparse.Namespace) -> int:
     from benchmarks.docs import save_run_info
 
     save_run_info(out_dir)
-    chosen = [i for i in (qcomp_instances(max_states=QUICK_STATES if args.quick else MAX_STATES)
-                          + reward_instances(QUICK_STATES if args.quick else MAX_REWARD_STATES))
-              if not args.only or args.only in i.name]
+    kind = getattr(args, "kind", "all")
+    pool = ((qcomp_instances(max_states=QUICK_STATES if args.quick else MAX_STATES)
+             if kind in ("all", "reach") else [])
+            + (reward_instances(QUICK_STATES if args.quick else MAX_REWARD_STATES)
+               if kind in ("all", "rewards") else []))
+    chosen = [i for i in pool if (not args.only or args.only in i.name)
+              and i.states >= getattr(args, "min_states", 0)]
     rounds = args.rounds or (1 if args.quick else 2)
     rows: list[dict] = []
     t_start = time.perf_counter()
