@@ -325,8 +325,10 @@ def _quotient(mdp: MDP, r: np.ndarray, cls: np.ndarray, n_cls: int, n_groups: in
 
 def _policy_solve(q: MDP, rew: np.ndarray, row_cls: np.ndarray, k: int, minimize: bool
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, str]:
-    """Policy iteration and certification on the quotient (exit: state *k*); values,
-    bounds and steps per class, and the method (``"policy"``, ``"policy+exact"``)."""
+    """Policy iteration and certification on the quotient (exit: state *k*): on all its
+    states at once, or component by component (:func:`_by_components`); values, bounds
+    and steps per class, and the method (``"policy"``, ``"topological"``, with
+    ``"+exact"`` when solved again in rational arithmetic)."""
     from checker.reach import _iterate, _maybe_system, _System
 
     top = float(rew.max()) if len(rew) else 0.0
@@ -351,22 +353,27 @@ def _policy_solve(q: MDP, rew: np.ndarray, row_cls: np.ndarray, k: int, minimize
     system = _System(rew / scale, P, grp, starts)
     lin = linalg.choose_method(P[cur])
     fmt = "csr" if lin == "iterative" else "csc"
-    cur, v, _q, iterations = _iterate(system, cur, minimize=minimize, lin=lin, fmt=fmt,
-                                      relative=True)
+    comps = _components(system)
+    how = "policy"
+    if comps is None:        # a few large components: policy iteration on all at once
+        cur, v, _q, iterations = _iterate(system, cur, minimize=minimize, lin=lin, fmt=fmt,
+                                          relative=True)
+    else:
+        v, cur, iterations = _by_components(system, comps, cur, minimize)
+        how = "topological"
     v = np.maximum(v, 0.0)
-    delta, lo, hi = _bounds(system, v, cur, minimize, lin)
+    delta, lo, hi = _bounds(system, v, cur, minimize, lin, comps)
     if lin == "iterative" and not _tight(delta, v):
         from checker.reach import _evaluate
 
         v = np.maximum(_evaluate(system, cur, "direct", "csc", None)[0], 0.0)
-        delta, lo, hi = _bounds(system, v, cur, minimize, "direct")
-    how = "policy"
+        delta, lo, hi = _bounds(system, v, cur, minimize, "direct", comps)
     if not _tight(delta, v) and k <= EXACT_STATES:
         exact = _exact(system, cur, minimize)
         if exact is not None:
             v, lo, hi, steps = exact
             iterations += steps
-            how = "policy+exact"
+            how += "+exact"
     if not np.all(np.isfinite(hi)):
         log.warning("could not certify expected-reward values; reporting the bounds [0, inf)")
     return v * scale, lo * scale, hi * scale, iterations, how
@@ -376,7 +383,116 @@ def _tight(delta, v: np.ndarray) -> bool:
     return bool(np.all(np.asarray(delta) <= TIGHT * max(float(v.max()), 1e-300)))
 
 
-def _bounds(system, v: np.ndarray, cur: np.ndarray, minimize: bool, lin: str):
+def _components(system) -> tuple[int, np.ndarray] | None:
+    """The strongly connected components of the system's states (its rows' entries), or
+    None when components of at least :data:`checker.reach.BIG_COMPONENT` states hold most
+    of them (:func:`checker.reach._few_large`: the order then buys nothing)."""
+    from checker.graph import sccs
+    from checker.reach import _few_large
+
+    k = len(system.starts)
+    P = system.P
+    src = np.repeat(system.grp, np.diff(P.indptr))
+    g = sp.csr_array((np.ones(len(src), dtype=np.int8), (src, P.indices)), shape=(k, k))
+    n, lab = sccs(g)
+    if _few_large(np.bincount(lab, minlength=n), k):
+        return None
+    return n, lab
+
+
+def _by_components(system, comps: tuple[int, np.ndarray], cur: np.ndarray, minimize: bool
+                   ) -> tuple[np.ndarray, np.ndarray, int]:
+    """The optimum component by component, in topological order of the component graph, a
+    whole layer of ready components at a time (as the reachability engine's
+    ``"topological"`` method): a component of one state by its closed form
+    ``opt_c (b_c + P_c x_out) / (1 - P_c(self))`` (a pure self-loop of positive reward:
+    infinite, never the minimum), a larger one by policy iteration
+    (:func:`checker.reach._iterate`) on its rows, what leaves it folded into their
+    constants, from *cur* (proper: it stays proper on the component). Returns the
+    values, the policy (a row per state) and the policy-iteration steps."""
+    from checker.reach import _group_best, _iterate, _System
+
+    n_comp, lab = comps
+    b, P, grp, starts = system
+    k = len(starts)
+    n_rows = P.shape[0]
+    ends = np.append(starts[1:], n_rows)
+    size = np.bincount(lab, minlength=n_comp)
+    src = np.repeat(grp, np.diff(P.indptr))
+    cross = lab[src] != lab[P.indices]
+    e_src = lab[src[cross]]
+    e_dst = P.indices[cross]
+    del src, cross
+    order = np.argsort(e_dst, kind="stable")
+    e_src, e_dst = e_src[order], e_dst[order]
+    in_start = np.searchsorted(e_dst, np.arange(k + 1))
+    pending = np.bincount(e_src, minlength=n_comp)
+    by_comp = np.argsort(lab, kind="stable")
+    comp_start = np.concatenate([[0], np.cumsum(size)])
+    x = np.zeros(k)
+    policy = np.asarray(cur, dtype=np.int64).copy()
+    iterations = 0
+    ready = np.flatnonzero(pending == 0)
+    done = 0
+    local = np.full(k, -1, dtype=np.int64)    # (a component's own numbering, reset after it)
+    while len(ready):
+        one = by_comp[comp_start[ready[size[ready] == 1]]]
+        if len(one):
+            n_r = ends[one] - starts[one]
+            rows = concat_ranges(starts[one], n_r)
+            lens = (P.indptr[rows + 1] - P.indptr[rows]).astype(np.int64)
+            idx = concat_ranges(P.indptr[rows], lens)
+            row_of = np.repeat(np.arange(len(rows)), lens)
+            col, dat = P.indices[idx], P.data[idx]
+            own = col == np.repeat(grp[rows], lens)
+            out = np.bincount(row_of, weights=np.where(own, 0.0, dat * x[col]), minlength=len(rows))
+            stay = np.bincount(row_of, weights=np.where(own, dat, 0.0), minlength=len(rows))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                val = np.where(stay < 1.0, (b[rows] + out) / (1.0 - stay), np.inf)
+            l_starts = np.concatenate([[0], np.cumsum(n_r)[:-1]])
+            best, first = _group_best(val, l_starts, np.repeat(np.arange(len(one)), n_r),
+                                      minimize)
+            x[one] = best
+            policy[one] = rows[first]
+        for c in ready[size[ready] > 1].tolist():
+            members = np.sort(by_comp[comp_start[c]:comp_start[c + 1]])
+            n_r = ends[members] - starts[members]
+            rows = concat_ranges(starts[members], n_r)
+            sub = P[rows]
+            local[members] = np.arange(len(members))
+            inside = local[sub.indices] >= 0
+            r_of = np.repeat(np.arange(len(rows)), np.diff(sub.indptr))
+            b_sub = b[rows] + np.bincount(r_of[~inside], weights=sub.data[~inside] *
+                                          x[sub.indices[~inside]], minlength=len(rows))
+            p_in = sp.csr_array((sub.data[inside], (r_of[inside], local[sub.indices[inside]])),
+                                shape=(len(rows), len(members)))
+            g_sub = np.repeat(np.arange(len(members)), n_r)
+            s_sub = np.concatenate([[0], np.cumsum(n_r)[:-1]])
+            start_pol = np.searchsorted(rows, policy[members])
+            lin = linalg.choose_method(p_in[start_pol])
+            pol, v, _q, its = _iterate(_System(b_sub, p_in, g_sub, s_sub), start_pol,
+                                       minimize=minimize, lin=lin,
+                                       fmt="csr" if lin == "iterative" else "csc", relative=True)
+            x[members] = v
+            policy[members] = rows[pol]
+            iterations += its
+            local[members] = -1
+        batch = by_comp[concat_ranges(comp_start[ready], size[ready])]
+        done += len(ready)
+        hit = e_src[concat_ranges(in_start[batch], in_start[batch + 1] - in_start[batch])]
+        if len(hit):
+            touched, dec = np.unique(hit, return_counts=True)
+            pending[touched] -= dec
+            ready = touched[pending[touched] == 0]
+        else:
+            ready = hit
+    if done != n_comp:
+        raise InconsistencyError(f"the component graph of an expected-reward system is not "
+                                 f"acyclic ({done} of {n_comp} components solved)")
+    return x, policy, iterations
+
+
+def _bounds(system, v: np.ndarray, cur: np.ndarray, minimize: bool, lin: str, comps=None):
     """:func:`checker.reach._certify` with δ proportional to expected steps (see the module
     docstring), its checks made with a bound on their rounding (no slack), on the system
     scaled by a power of two to a largest value of 1.
@@ -394,7 +510,7 @@ def _bounds(system, v: np.ndarray, cur: np.ndarray, minimize: bool, lin: str):
     unit = 2.0 ** math.ceil(math.log2(top))
     unit_sys = _System(system.b / unit, system.P, system.grp, system.starts)
     u = v / unit
-    steps = _tie_steps(unit_sys, u, cur, minimize, lin)
+    steps = _tie_steps(unit_sys, u, cur, minimize, lin, comps)
     if steps is None:
         return math.inf, np.zeros(len(v)), np.full(len(v), math.inf)
     d, lo, hi = _certify(unit_sys, u, cur, minimize=minimize, bounds=(0.0, math.inf),
@@ -406,37 +522,44 @@ def _bounds(system, v: np.ndarray, cur: np.ndarray, minimize: bool, lin: str):
 TIE = 1e-10
 
 
-def _tie_steps(system, u: np.ndarray, cur: np.ndarray, minimize: bool, lin: str
+def _tie_steps(system, u: np.ndarray, cur: np.ndarray, minimize: bool, lin: str, comps=None
                ) -> np.ndarray | None:
     """The largest expected number of steps to the exit over the policies of the rows that
-    tie with the optimum (policy iteration of the reachability engine, from *cur*); the
-    policy's own expected steps when those policies are not all proper; None when not
-    even those are finite."""
+    tie with the optimum (policy iteration of the reachability engine, from *cur*; by
+    components when *comps* says so); the policy's own expected steps when those are
+    not all finite; None when not even those are."""
     from checker.reach import _evaluate, _iterate, _System
     from ltlmdp.errors import SolverError
 
     fmt = "csr" if lin == "iterative" else "csc"
+    k = len(system.starts)
     r = system.b + system.P @ u - u[system.grp]
     tie = (r <= TIE) if minimize else (r >= -TIE)
     tie[cur] = True
-    rows = np.flatnonzero(tie)
-    k = len(system.starts)
-    grp = system.grp[rows]
-    sub = _System(np.ones(len(rows)), system.P[rows], grp,
-                  np.searchsorted(grp, np.arange(k, dtype=grp.dtype)))
-    start = np.searchsorted(rows, cur)
-    try:
-        if len(rows) > k:
-            steps = _iterate(sub, start, minimize=False, lin=lin, fmt=fmt, relative=True)[1]
-        else:
-            steps = _evaluate(sub, start, lin, fmt, None)[0]
-    except SolverError:
+
+    def steps_of(rows: np.ndarray) -> np.ndarray | None:
+        grp = system.grp[rows]
+        sub = _System(np.ones(len(rows)), system.P[rows], grp,
+                      np.searchsorted(grp, np.arange(k, dtype=grp.dtype)))
+        start = np.searchsorted(rows, cur)
         try:
-            steps = _evaluate(sub, start, lin, fmt, None)[0]
+            if comps is not None:
+                # (a subset of the rows: its components refine the system's, whose
+                # topological order is one of theirs)
+                steps = _by_components(sub, _components(sub) or comps, start, False)[0]
+            elif len(rows) > k:
+                steps = _iterate(sub, start, minimize=False, lin=lin, fmt=fmt, relative=True)[1]
+            else:
+                steps = _evaluate(sub, start, lin, fmt, None)[0]
         except SolverError:
             return None
-    if not (np.all(np.isfinite(steps)) and float(steps.min()) > 0.0):
-        return None
+        if not (np.all(np.isfinite(steps)) and float(steps.min()) > 0.0):
+            return None
+        return steps
+
+    steps = steps_of(np.flatnonzero(tie))
+    if steps is None:
+        steps = steps_of(np.sort(np.asarray(cur, dtype=np.int64)))
     return steps
 
 
