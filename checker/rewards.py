@@ -735,7 +735,7 @@ def instantaneous_reward(mdp: MDP, state_reward: np.ndarray, steps: int, *,
     dtmc = mdp.n_choices == mdp.n_states
     st = _Steps(mdp, minimize and not dtmc)
     x, err, done = st.run(w.copy(), None, steps)
-    return _stepped(x, err, done, floor=None)
+    return _stepped(x, err, done, floor=0.0 if np.all(w >= 0) else None)
 
 
 def _stepped(x: np.ndarray, err: float, done: int, floor: float | None = 0.0) -> RewardResult:
