@@ -1,0 +1,749 @@
+"""Expected rewards: the reward accumulated until a set is reached, in total, within k
+steps and at step k, and the expected number of steps; the maximum and the minimum over
+schedulers, on MDPs and Markov chains, as PRISM and Storm define them.
+
+A reward is collected per step: the state reward of the state left plus the action
+reward of the choice taken (:func:`choice_rewards`; PRISM's sum of state and transition
+rewards). Every function takes one non-negative reward per choice (the instantaneous
+reward takes state rewards, which may be negative) and returns a :class:`RewardResult`
+with a value and sound bounds per state; ``inf`` is a value.
+
+The unbounded objectives are computed as probabilities are (:mod:`checker.reach`):
+
+1. **Graph precomputation** (:mod:`checker.graph`, exact): the states of infinite value,
+   the states of value 0, the states to solve (the "maybe" states) and the choices they
+   may use;
+
+   - *reachability reward* ``F T`` (:func:`reachability_reward`), PRISM's definition:
+     infinite where ``T`` is not reached with probability 1 under the optimising
+     scheduler -- for the maximum outside prob1A (some scheduler misses ``T``), for the
+     minimum outside prob1E (no scheduler reaches it surely); a minimising scheduler
+     uses only choices that stay in prob1E. ``T`` has value 0.
+   - *total reward* ``C`` (:func:`total_reward`): a Markov chain's value is infinite
+     where a bottom SCC with a positive reward can be reached, and 0 in the other bottom
+     SCCs; the maximum is infinite where an end component with a positive reward inside
+     it can be reached (a scheduler stays there and collects it forever); the minimum is
+     finite on prob1E of the end components made of zero-reward choices (there it can
+     stay for free), which have value 0.
+   - *expected time* (:func:`expected_time`): the reachability reward of 1 per step.
+
+2. **End components of zero reward**, where the least fixpoint from 0 is not the value:
+   a minimiser of ``F T`` may not stay in one (it would miss ``T``), a maximiser of
+   ``C`` may stop in one (and collect nothing more). Each such maximal end component is
+   collapsed into one state of a quotient model (Storm's "eliminate end components"):
+   its internal zero-reward choices are dropped, the choices leaving it kept, and, for
+   the total reward's maximum, a "stop" choice of reward 0 added. The quotient has no
+   end component of zero reward (a minimiser) or none at all (a maximiser), so the
+   value is the unique fixpoint of its Bellman operator among proper policies.
+
+3. **The numeric core of the reachability engine** on the quotient, the system
+   ``x = opt_c (b_c + P_c x)`` (:class:`checker.reach._System`) with the rewards in
+   ``b`` (scaled by a power of two to a largest reward of 1): policy iteration
+   (:func:`checker.reach._iterate`, improvements relative to the values) from a proper
+   policy (each state a choice that moves closer to the exit in the graph), then the
+   certification of :func:`checker.reach._certify` with the bound range ``[0, inf)``:
+   ``v - δ`` and ``v + δ`` checked as sub- and super-fixpoints for a δ relative to the
+   largest value, or, when that cannot be tight, for δ proportional to the policy's
+   expected number of steps from each state (one more solve), which makes the checks
+   of every row equally tight however far the values spread (expected times of 10^30
+   beside 1).
+
+The step-bounded objectives (:func:`cumulative_reward` ``C<=k``, also discounted,
+:func:`instantaneous_reward` ``I=k``) are exactly ``k`` steps of vectorised value
+iteration, with a bound on their rounding.
+
+No Python loop runs over states: the loops are over policy-iteration and value-iteration
+steps.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from ltlmdp import linalg
+from ltlmdp.errors import InconsistencyError
+from ltlmdp.mdp import MDP, index_dtype
+from ltlmdp.util import concat_ranges
+
+from checker._segments import SegmentReduce
+from checker.graph import (attractor_distance, bottom_sccs, can_reach, choices_inside,
+                           group_argmin, mec_decomposition, prob01, prob1e)
+
+__all__ = ["RewardResult", "choice_rewards", "state_rewards", "reachability_reward",
+           "total_reward", "expected_time", "cumulative_reward", "instantaneous_reward",
+           "TIGHT"]
+
+log = logging.getLogger(__name__)
+
+#: bounds whose half-width is at most this times the largest value are tight enough; past
+#: it the certification is tried again with half-widths by expected steps
+TIGHT = 1e-9
+_U = 2.0 ** -53
+
+
+@dataclass(frozen=True, eq=False)
+class RewardResult:
+    """Optimal expected rewards.
+
+    Attributes
+    ----------
+    values : float per state (``inf`` where infinite, exactly 0 where the graph says so)
+    lower, upper : sound bounds per state (``inf`` both where the value is infinite)
+    infinite : mask of the states of infinite value (by graph)
+    method : ``"policy"`` (policy iteration on the maybe states), ``"graph"`` (no state
+        left to solve), ``"steps"`` (k steps of value iteration)
+    iterations : policy-iteration steps, or value-iteration steps
+    delta : the largest distance from a finite value to its bounds
+    """
+
+    values: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    infinite: np.ndarray
+    method: str
+    iterations: int
+    delta: float
+
+
+def choice_rewards(mdp: MDP, name: str) -> np.ndarray:
+    """The reward of each choice in the reward structure *name*: the state reward of its
+    state plus its action reward (0 for a part the structure does not have)."""
+    out = np.zeros(mdp.n_choices)
+    if name in mdp.state_rewards:
+        out += np.asarray(mdp.state_rewards[name], dtype=np.float64)[mdp.choice_state]
+    if name in mdp.action_rewards:
+        out += np.asarray(mdp.action_rewards[name], dtype=np.float64)
+    return out
+
+
+def state_rewards(mdp: MDP, name: str) -> np.ndarray:
+    """The state rewards of the structure *name* (0 where it has none)."""
+    if name in mdp.state_rewards:
+        return np.array(mdp.state_rewards[name], dtype=np.float64)
+    return np.zeros(mdp.n_states)
+
+
+def _check_rewards(mdp: MDP, rewards: np.ndarray) -> np.ndarray:
+    r = np.asarray(rewards, dtype=np.float64)
+    if r.shape != (mdp.n_choices,):
+        raise ValueError(f"rewards have shape {r.shape}, expected ({mdp.n_choices},) (one per "
+                         "choice)")
+    if not np.all(np.isfinite(r)) or np.any(r < 0):
+        raise ValueError("rewards must be finite and non-negative")
+    return r
+
+
+# ------------------------------------------------------------------ objectives
+def reachability_reward(mdp: MDP, target: np.ndarray, rewards: np.ndarray, *,
+                        minimize: bool = False) -> RewardResult:
+    """The maximal (or minimal) expected reward accumulated until *target* is reached, at
+    every state; infinite where the optimising scheduler misses *target* with positive
+    probability (see the module docstring).
+
+    Examples
+    --------
+    >>> from ltlmdp.mdp import MDPBuilder
+    >>> b = MDPBuilder(); _ = b.add_states(3)
+    >>> b.add_choice(0, "slow", {0: 0.5, 1: 0.5}); b.add_choice(0, "fast", {1: 1.0})
+    >>> b.add_choice(0, "lost", {2: 1.0})
+    >>> b.add_choice(1, "x", {1: 1.0}); b.add_choice(2, "x", {2: 1.0})
+    >>> m = b.build(); goal = np.array([False, True, False])
+    >>> r = reachability_reward(m, goal, np.ones(m.n_choices), minimize=True)
+    >>> float(r.values[0]), float(r.values[2])
+    (1.0, inf)
+    >>> float(reachability_reward(m, goal, np.ones(m.n_choices)).values[0])
+    inf
+    """
+    r = _check_rewards(mdp, rewards)
+    target = np.asarray(target, dtype=bool)
+    dtmc = mdp.n_choices == mdp.n_states
+    minimize = minimize and not dtmc
+    # finite: prob1A of the target for the maximum, prob1E for the minimum
+    finite = prob01(mdp, target, minimize=not minimize)[1]
+    maybe = finite & ~target
+    cs = mdp.choice_state
+    allowed = maybe[cs] & (choices_inside(mdp, finite) if minimize else True)
+    groups = internal = None
+    if minimize and maybe.any():
+        mec = mec_decomposition(mdp, restrict=maybe, choices=allowed & (r == 0.0))
+        if mec.n_mecs:
+            groups, internal = mec.mec_of_state, mec.choices
+    return _solve(mdp, r, maybe, allowed, ~finite, minimize=minimize, groups=groups,
+                  internal=internal)
+
+
+def expected_time(mdp: MDP, target: np.ndarray, *, minimize: bool = False) -> RewardResult:
+    """The maximal (or minimal) expected number of steps until *target* is reached
+    (Storm's ``T``): :func:`reachability_reward` of 1 per step."""
+    return reachability_reward(mdp, target, np.ones(mdp.n_choices), minimize=minimize)
+
+
+def total_reward(mdp: MDP, rewards: np.ndarray, *, minimize: bool = False) -> RewardResult:
+    """The maximal (or minimal) expected total reward at every state; infinite where it
+    diverges (see the module docstring).
+
+    Examples
+    --------
+    >>> from ltlmdp.mdp import MDPBuilder
+    >>> b = MDPBuilder(); _ = b.add_states(3)
+    >>> b.add_choice(0, "a", {1: 0.5, 2: 0.5}); b.add_choice(0, "stay", {0: 1.0})
+    >>> b.add_choice(1, "x", {1: 1.0}); b.add_choice(2, "x", {2: 1.0})
+    >>> m = b.build(); rew = np.array([2.0, 0.0, 0.0, 1.0])   # state 2 pays forever
+    >>> total_reward(m, rew).values.tolist(), total_reward(m, rew, minimize=True).values.tolist()
+    ([inf, 0.0, inf], [0.0, 0.0, inf])
+    """
+    r = _check_rewards(mdp, rewards)
+    n = mdp.n_states
+    cs = mdp.choice_state
+    if mdp.n_choices == n:               # a Markov chain: bottom SCCs
+        _n, labels, is_bottom = bottom_sccs(mdp)
+        bottom = is_bottom[labels]
+        paying = np.zeros(len(is_bottom), dtype=bool)
+        paying[labels[bottom & (r > 0.0)]] = True      # (choice i is state i's)
+        inf = can_reach(mdp, paying[labels] & bottom)
+        zero = bottom & ~inf
+        maybe = ~inf & ~zero
+        return _solve(mdp, r, maybe, maybe[cs], inf, minimize=False)
+    if minimize:
+        # free end components: made of zero-reward choices; finite where they are reached surely
+        free = mec_decomposition(mdp, choices=r == 0.0).states
+        finite = prob1e(mdp, free)
+        maybe = finite & ~free
+        allowed = maybe[cs] & choices_inside(mdp, finite)
+        return _solve(mdp, r, maybe, allowed, ~finite, minimize=True)
+    mec = mec_decomposition(mdp)
+    paying = np.unique(mec.mec_of_state[cs[mec.choices & (r > 0.0)]])
+    inf = can_reach(mdp, np.isin(mec.mec_of_state, paying) & mec.states)
+    maybe = ~inf
+    groups = np.where(maybe, mec.mec_of_state, -1)
+    return _solve(mdp, r, maybe, maybe[cs], inf, minimize=False, groups=groups,
+                  internal=mec.choices, stop=True)
+
+
+# ---------------------------------------------------------------- the solve
+def _solve(mdp: MDP, r: np.ndarray, maybe: np.ndarray, allowed: np.ndarray, inf: np.ndarray,
+           *, minimize: bool, groups: np.ndarray | None = None,
+           internal: np.ndarray | None = None, stop: bool = False) -> RewardResult:
+    """Values on the *maybe* states with their *allowed* choices (whose successors are maybe
+    states or states of value 0), ``inf`` on *inf*, 0 elsewhere. *groups* numbers the end
+    components collapsed (``-1``: none; only maybe states count), *internal* marks their
+    choices that are dropped, *stop* adds to each a choice of reward 0 that ends the run."""
+    n = mdp.n_states
+    values = np.where(inf, np.inf, 0.0)
+    lower, upper = values.copy(), values.copy()
+    ms = np.flatnonzero(maybe)
+    method, iterations, delta = "graph", 0, 0.0
+    if len(ms):
+        cls, n_cls, n_groups = _classes(n, ms, groups)
+        q, rows_reward, row_class = _quotient(mdp, r, cls, n_cls, n_groups, allowed,
+                                              internal, stop)
+        v, lo, hi, iterations, method = _policy_solve(q, rows_reward, row_class, n_cls,
+                                                      minimize)
+        values[ms], lower[ms], upper[ms] = v[cls[ms]], lo[cls[ms]], hi[cls[ms]]
+        fin = np.isfinite(upper[ms])
+        delta = float(max(np.max(values[ms] - lower[ms]), np.max(np.where(fin, upper[ms] - values[ms], 0.0))))
+    for a in (values, lower, upper, inf):
+        a.setflags(write=False)
+    _check_bounds(values, lower, upper)
+    return RewardResult(values, lower, upper, np.asarray(inf, dtype=bool), method, iterations,
+                        delta)
+
+
+def _classes(n: int, ms: np.ndarray, groups: np.ndarray | None
+             ) -> tuple[np.ndarray, int, int]:
+    """The state of the quotient of each maybe state (collapsed end components first),
+    the number of quotient states and of collapsed components."""
+    cls = np.full(n, -1, dtype=np.int64)
+    if groups is None:
+        cls[ms] = np.arange(len(ms))
+        return cls, len(ms), 0
+    g = np.asarray(groups)[ms].astype(np.int64)
+    in_g = g >= 0
+    uniq, inv = np.unique(g[in_g], return_inverse=True)
+    cls[ms[in_g]] = inv
+    alone = ms[~in_g]
+    cls[alone] = len(uniq) + np.arange(len(alone))
+    return cls, len(uniq) + len(alone), len(uniq)
+
+
+def _quotient(mdp: MDP, r: np.ndarray, cls: np.ndarray, n_cls: int, n_groups: int,
+              allowed: np.ndarray, internal: np.ndarray | None, stop: bool
+              ) -> tuple[MDP, np.ndarray, np.ndarray]:
+    """The quotient model: a state per class, one more (``n_cls``) for the exit (value 0,
+    a self-loop); the allowed choices of the maybe states that are not internal to a
+    collapsed component, rows grouped by class, and with *stop* a row to the exit for
+    each component. Returns it, the reward of each row and the class of each row."""
+    cs = mdp.choice_state
+    keep = allowed & (cls[cs] >= 0)
+    if internal is not None:
+        keep &= ~np.asarray(internal, dtype=bool)
+    ch = np.flatnonzero(keep)
+    c_cls = cls[cs[ch]]
+    n_stop = n_groups if stop else 0
+    row_cls = np.concatenate([c_cls, np.arange(n_stop, dtype=np.int64)])
+    order = np.argsort(row_cls, kind="stable")
+    row_cls = row_cls[order]
+    counts = np.bincount(row_cls, minlength=n_cls)
+    if np.any(counts == 0):
+        raise InconsistencyError(f"{int(np.count_nonzero(counts == 0))} states of an expected-"
+                                 "reward system have no choice left (the graph precomputation "
+                                 "and the end components disagree)")
+    lens_c = (mdp.indptr[ch + 1] - mdp.indptr[ch]).astype(np.int64)
+    t = concat_ranges(mdp.indptr[ch], lens_c)
+    succ_c = cls[mdp.succ[t]]
+    succ_c = np.where(succ_c >= 0, succ_c, n_cls)          # a state of value 0: the exit
+    # the pool of transitions: the kept choices' in their order, then one per stop row;
+    # the rows in class order gather their segments from it (no sort of transitions)
+    pool_succ = np.concatenate([succ_c, np.full(n_stop, n_cls, dtype=np.int64)])
+    pool_prob = np.concatenate([mdp.prob[t], np.ones(n_stop)])
+    del t, succ_c
+    lens_all = np.concatenate([lens_c, np.ones(n_stop, dtype=np.int64)])
+    pool_start = np.concatenate([[0], np.cumsum(lens_all)[:-1]])
+    lens = lens_all[order]
+    if np.array_equal(order, np.arange(len(order))):
+        pick = slice(None)
+    else:
+        pick = concat_ranges(pool_start[order], lens)
+    n_rows = len(order)
+    row_starts = np.concatenate([[0], np.cumsum(counts), [n_rows + 1]])
+    indptr = np.concatenate([[0], np.cumsum(lens), [int(lens.sum()) + 1]])
+    succ = np.concatenate([pool_succ[pick], [n_cls]])
+    prob = np.concatenate([pool_prob[pick], [1.0]])
+    del pool_succ, pool_prob
+    q = MDP.from_trusted_arrays(row_starts.astype(index_dtype(n_rows + 1)),
+                                indptr.astype(index_dtype(len(succ))),
+                                succ.astype(index_dtype(n_cls + 1)), prob,
+                                np.zeros(n_rows + 1, dtype=np.int32), ("a",))
+    rew = np.concatenate([r[ch], np.zeros(n_stop)])[order]
+    return q, rew, row_cls
+
+
+def _policy_solve(q: MDP, rew: np.ndarray, row_cls: np.ndarray, k: int, minimize: bool
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, str]:
+    """Policy iteration and certification on the quotient (exit: state *k*): on all its
+    states at once, or component by component (:func:`_by_components`); values, bounds
+    and steps per class, and the method (``"policy"``, ``"topological"``, with
+    ``"+exact"`` when solved again in rational arithmetic)."""
+    from checker.reach import _iterate, _maybe_system, _System
+
+    top = float(rew.max()) if len(rew) else 0.0
+    if top == 0.0:
+        z = np.zeros(k)
+        return z, z.copy(), z.copy(), 0, "policy"
+    scale = 2.0 ** math.ceil(math.log2(top))     # exact: b and the values scaled back
+    exit_ = np.zeros(k + 1, dtype=bool)
+    exit_[k] = True
+    it = index_dtype(max(k + 1, q.n_choices))
+    m_idx = np.arange(k + 1, dtype=it)
+    m_idx[k] = -1
+    mch = np.arange(len(rew), dtype=it)
+    dist = attractor_distance(q, exit_)
+    _, P, near = _maybe_system(q, ~exit_, exit_, mch, m_idx, dist)
+    grp = row_cls.astype(it)
+    starts = np.searchsorted(grp, np.arange(k, dtype=it))
+    cur = group_argmin(near, grp, k, near < np.iinfo(np.int32).max)
+    if np.any(cur < 0):
+        raise InconsistencyError("a state of an expected-reward system cannot reach the exit "
+                                 "(the graph precomputation says it does)")
+    system = _System(rew / scale, P, grp, starts)
+    lin = linalg.choose_method(P[cur])
+    fmt = "csr" if lin == "iterative" else "csc"
+    comps = _components(system)
+    how = "policy"
+    if comps is None:        # a few large components: policy iteration on all at once
+        cur, v, _q, iterations = _iterate(system, cur, minimize=minimize, lin=lin, fmt=fmt,
+                                          relative=True)
+    else:
+        v, cur, iterations = _by_components(system, comps, cur, minimize)
+        how = "topological"
+    v = np.maximum(v, 0.0)
+    delta, lo, hi = _bounds(system, v, cur, minimize, lin, comps)
+    if lin == "iterative" and not _tight(delta, v):
+        from checker.reach import _evaluate
+
+        v = np.maximum(_evaluate(system, cur, "direct", "csc", None)[0], 0.0)
+        delta, lo, hi = _bounds(system, v, cur, minimize, "direct", comps)
+    if not _tight(delta, v) and k <= EXACT_STATES:
+        exact = _exact(system, cur, minimize)
+        if exact is not None:
+            v, lo, hi, steps = exact
+            iterations += steps
+            how += "+exact"
+    if not np.all(np.isfinite(hi)):
+        log.warning("could not certify expected-reward values; reporting the bounds [0, inf)")
+    return v * scale, lo * scale, hi * scale, iterations, how
+
+
+def _tight(delta, v: np.ndarray) -> bool:
+    return bool(np.all(np.asarray(delta) <= TIGHT * max(float(v.max()), 1e-300)))
+
+
+def _components(system) -> tuple[int, np.ndarray] | None:
+    """The strongly connected components of the system's states (its rows' entries), or
+    None when components of at least :data:`checker.reach.BIG_COMPONENT` states hold most
+    of them (:func:`checker.reach._few_large`: the order then buys nothing)."""
+    from checker.graph import sccs
+    from checker.reach import _few_large
+
+    k = len(system.starts)
+    P = system.P
+    src = np.repeat(system.grp, np.diff(P.indptr))
+    g = sp.csr_array((np.ones(len(src), dtype=np.int8), (src, P.indices)), shape=(k, k))
+    n, lab = sccs(g)
+    if _few_large(np.bincount(lab, minlength=n), k):
+        return None
+    return n, lab
+
+
+def _by_components(system, comps: tuple[int, np.ndarray], cur: np.ndarray, minimize: bool
+                   ) -> tuple[np.ndarray, np.ndarray, int]:
+    """The optimum component by component, in topological order of the component graph, a
+    whole layer of ready components at a time (as the reachability engine's
+    ``"topological"`` method): a component of one state by its closed form
+    ``opt_c (b_c + P_c x_out) / (1 - P_c(self))`` (a pure self-loop of positive reward:
+    infinite, never the minimum), a larger one by policy iteration
+    (:func:`checker.reach._iterate`) on its rows, what leaves it folded into their
+    constants, from *cur* (proper: it stays proper on the component). Returns the
+    values, the policy (a row per state) and the policy-iteration steps."""
+    from checker.reach import _group_best, _iterate, _System
+
+    n_comp, lab = comps
+    b, P, grp, starts = system
+    k = len(starts)
+    n_rows = P.shape[0]
+    ends = np.append(starts[1:], n_rows)
+    size = np.bincount(lab, minlength=n_comp)
+    src = np.repeat(grp, np.diff(P.indptr))
+    cross = lab[src] != lab[P.indices]
+    e_src = lab[src[cross]]
+    e_dst = P.indices[cross]
+    del src, cross
+    order = np.argsort(e_dst, kind="stable")
+    e_src, e_dst = e_src[order], e_dst[order]
+    in_start = np.searchsorted(e_dst, np.arange(k + 1))
+    pending = np.bincount(e_src, minlength=n_comp)
+    by_comp = np.argsort(lab, kind="stable")
+    comp_start = np.concatenate([[0], np.cumsum(size)])
+    x = np.zeros(k)
+    policy = np.asarray(cur, dtype=np.int64).copy()
+    iterations = 0
+    ready = np.flatnonzero(pending == 0)
+    done = 0
+    local = np.full(k, -1, dtype=np.int64)    # (a component's own numbering, reset after it)
+    while len(ready):
+        one = by_comp[comp_start[ready[size[ready] == 1]]]
+        if len(one):
+            n_r = ends[one] - starts[one]
+            rows = concat_ranges(starts[one], n_r)
+            lens = (P.indptr[rows + 1] - P.indptr[rows]).astype(np.int64)
+            idx = concat_ranges(P.indptr[rows], lens)
+            row_of = np.repeat(np.arange(len(rows)), lens)
+            col, dat = P.indices[idx], P.data[idx]
+            own = col == np.repeat(grp[rows], lens)
+            out = np.bincount(row_of, weights=np.where(own, 0.0, dat * x[col]), minlength=len(rows))
+            stay = np.bincount(row_of, weights=np.where(own, dat, 0.0), minlength=len(rows))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                val = np.where(stay < 1.0, (b[rows] + out) / (1.0 - stay), np.inf)
+            l_starts = np.concatenate([[0], np.cumsum(n_r)[:-1]])
+            best, first = _group_best(val, l_starts, np.repeat(np.arange(len(one)), n_r),
+                                      minimize)
+            x[one] = best
+            policy[one] = rows[first]
+        for c in ready[size[ready] > 1].tolist():
+            members = np.sort(by_comp[comp_start[c]:comp_start[c + 1]])
+            n_r = ends[members] - starts[members]
+            rows = concat_ranges(starts[members], n_r)
+            sub = P[rows]
+            local[members] = np.arange(len(members))
+            inside = local[sub.indices] >= 0
+            r_of = np.repeat(np.arange(len(rows)), np.diff(sub.indptr))
+            b_sub = b[rows] + np.bincount(r_of[~inside], weights=sub.data[~inside] *
+                                          x[sub.indices[~inside]], minlength=len(rows))
+            p_in = sp.csr_array((sub.data[inside], (r_of[inside], local[sub.indices[inside]])),
+                                shape=(len(rows), len(members)))
+            g_sub = np.repeat(np.arange(len(members)), n_r)
+            s_sub = np.concatenate([[0], np.cumsum(n_r)[:-1]])
+            start_pol = np.searchsorted(rows, policy[members])
+            lin = linalg.choose_method(p_in[start_pol])
+            pol, v, _q, its = _iterate(_System(b_sub, p_in, g_sub, s_sub), start_pol,
+                                       minimize=minimize, lin=lin,
+                                       fmt="csr" if lin == "iterative" else "csc", relative=True)
+            x[members] = v
+            policy[members] = rows[pol]
+            iterations += its
+            local[members] = -1
+        batch = by_comp[concat_ranges(comp_start[ready], size[ready])]
+        done += len(ready)
+        hit = e_src[concat_ranges(in_start[batch], in_start[batch + 1] - in_start[batch])]
+        if len(hit):
+            touched, dec = np.unique(hit, return_counts=True)
+            pending[touched] -= dec
+            ready = touched[pending[touched] == 0]
+        else:
+            ready = hit
+    if done != n_comp:
+        raise InconsistencyError(f"the component graph of an expected-reward system is not "
+                                 f"acyclic ({done} of {n_comp} components solved)")
+    return x, policy, iterations
+
+
+def _bounds(system, v: np.ndarray, cur: np.ndarray, minimize: bool, lin: str, comps=None):
+    """:func:`checker.reach._certify` with δ proportional to expected steps (see the module
+    docstring), its checks made with a bound on their rounding (no slack), on the system
+    scaled by a power of two to a largest value of 1.
+
+    The steps are the largest expected number of steps over the policies made of the
+    rows that tie with the optimum (within :data:`TIE` of the largest value; the policy's
+    own rows among them): each of those rows then has a margin of δ per step in the
+    checks, which a tie (another optimal choice, whose residual is rounding either way)
+    needs, and the other rows their own margin beyond the tie tolerance."""
+    from checker.reach import _certify, _iterate, _System
+
+    top = float(v.max())
+    if top <= 0.0:
+        return 0.0, v.copy(), v.copy()
+    unit = 2.0 ** math.ceil(math.log2(top))
+    unit_sys = _System(system.b / unit, system.P, system.grp, system.starts)
+    u = v / unit
+    steps = _tie_steps(unit_sys, u, cur, minimize, lin, comps)
+    if steps is None:
+        return math.inf, np.zeros(len(v)), np.full(len(v), math.inf)
+    d, lo, hi = _certify(unit_sys, u, cur, minimize=minimize, bounds=(0.0, math.inf),
+                         scale=steps * (top / unit / float(steps.max())), rounding=True)
+    return np.asarray(d) * unit, lo * unit, hi * unit
+
+
+#: rows whose residual is within this (relative to the largest value) tie with the optimum
+TIE = 1e-10
+
+
+def _tie_steps(system, u: np.ndarray, cur: np.ndarray, minimize: bool, lin: str, comps=None
+               ) -> np.ndarray | None:
+    """The largest expected number of steps to the exit over the policies of the rows that
+    tie with the optimum (policy iteration of the reachability engine, from *cur*; by
+    components when *comps* says so); the policy's own expected steps when those are
+    not all finite; None when not even those are."""
+    from checker.reach import _evaluate, _iterate, _System
+    from ltlmdp.errors import SolverError
+
+    fmt = "csr" if lin == "iterative" else "csc"
+    k = len(system.starts)
+    r = system.b + system.P @ u - u[system.grp]
+    tie = (r <= TIE) if minimize else (r >= -TIE)
+    tie[cur] = True
+
+    def steps_of(rows: np.ndarray) -> np.ndarray | None:
+        grp = system.grp[rows]
+        sub = _System(np.ones(len(rows)), system.P[rows], grp,
+                      np.searchsorted(grp, np.arange(k, dtype=grp.dtype)))
+        start = np.searchsorted(rows, cur)
+        try:
+            if comps is not None:
+                # (a subset of the rows: its components refine the system's, whose
+                # topological order is one of theirs)
+                steps = _by_components(sub, _components(sub) or comps, start, False)[0]
+            elif len(rows) > k:
+                steps = _iterate(sub, start, minimize=False, lin=lin, fmt=fmt, relative=True)[1]
+            else:
+                steps = _evaluate(sub, start, lin, fmt, None)[0]
+        except SolverError:
+            return None
+        if not (np.all(np.isfinite(steps)) and float(steps.min()) > 0.0):
+            return None
+        return steps
+
+    steps = steps_of(np.flatnonzero(tie))
+    if steps is None:
+        steps = steps_of(np.sort(np.asarray(cur, dtype=np.int64)))
+    return steps
+
+
+#: systems of at most this many states whose floating-point bounds are not tight are
+#: solved again in exact rational arithmetic (policy iteration with exact evaluations)
+EXACT_STATES = 5_000
+#: ... unless the elimination fills in more than this many entries
+EXACT_FILL = 2_000_000
+
+
+def _exact(system, cur: np.ndarray, minimize: bool
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int] | None:
+    """Policy iteration in rational arithmetic from *cur* (each evaluation an exact sparse
+    elimination of ``(I - P_cur) x = b`` over the model's probabilities as stored, each
+    improvement exact): the values rounded to floats and bounds one rounding away, or
+    None when an elimination fills in more than :data:`EXACT_FILL` entries. For the rare
+    systems floating point cannot solve (haddad-monmege: expected times of 2^300)."""
+    from fractions import Fraction
+
+    P = sp.csr_array(system.P)
+    k = len(system.starts)
+    n_rows = P.shape[0]
+    bq = [Fraction(float(x)) for x in system.b]
+    rows = [dict(zip(P.indices[P.indptr[r]:P.indptr[r + 1]].tolist(),
+                     (Fraction(float(x)) for x in P.data[P.indptr[r]:P.indptr[r + 1]])))
+            for r in range(n_rows)]
+    ends = np.append(system.starts, n_rows).tolist()
+    cur = [int(c) for c in cur]
+    steps = 0
+    while True:
+        steps += 1
+        x = _exact_solve([rows[c] for c in cur], [bq[c] for c in cur], k)
+        if x is None:
+            return None
+        changed = False
+        for s in range(k):
+            best, arg = None, cur[s]
+            for r in range(ends[s], ends[s + 1]):
+                qv = bq[r] + sum(p * x[j] for j, p in rows[r].items())
+                if best is None or (qv < best if minimize else qv > best):
+                    best, arg = qv, r
+            here = bq[cur[s]] + sum(p * x[j] for j, p in rows[cur[s]].items())
+            if (best < here) if minimize else (best > here):
+                cur[s], changed = arg, True
+        if not changed:
+            break
+    v = np.array([float(t) for t in x])
+    lo = np.array([f if Fraction(f) <= t else math.nextafter(f, -math.inf)
+                   for f, t in zip(v.tolist(), x)])
+    hi = np.array([f if Fraction(f) >= t else math.nextafter(f, math.inf)
+                   for f, t in zip(v.tolist(), x)])
+    return v, np.maximum(lo, 0.0), hi, steps
+
+
+def _exact_solve(rows: list[dict], b: list, k: int) -> list | None:
+    """``x = b + P x`` exactly: Gaussian elimination of ``(I - P)`` in the natural order,
+    rows as dicts; None past :data:`EXACT_FILL` entries."""
+    from fractions import Fraction
+
+    a = []
+    for i, r in enumerate(rows):
+        row = {j: -p for j, p in r.items() if j != i}
+        row[i] = 1 - r.get(i, Fraction(0))
+        a.append(row)
+    rhs = list(b)
+    col: dict[int, set] = {}
+    for i, row in enumerate(a):
+        for j in row:
+            col.setdefault(j, set()).add(i)
+    fill = sum(len(r) for r in a)
+    for i in range(k):
+        piv = a[i].get(i)
+        if not piv:
+            return None        # (I - P) of a proper policy is nonsingular)
+        for r in sorted(col.get(i, ())):
+            if r <= i:
+                continue
+            f = a[r].pop(i) / piv
+            col[i].discard(r)
+            for j, val in a[i].items():
+                if j == i:
+                    continue
+                new = a[r].get(j, 0) - f * val
+                if new:
+                    if j not in a[r]:
+                        fill += 1
+                        col.setdefault(j, set()).add(r)
+                    a[r][j] = new
+                elif j in a[r]:
+                    del a[r][j]
+                    col[j].discard(r)
+            rhs[r] -= f * rhs[i]
+            if fill > EXACT_FILL:
+                return None
+    x: list = [Fraction(0)] * k
+    for i in range(k - 1, -1, -1):
+        t = rhs[i] - sum(val * x[j] for j, val in a[i].items() if j != i)
+        x[i] = t / a[i][i]
+    return x
+
+
+def _check_bounds(v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+    ok = (lo >= 0.0) & (lo <= v) & (v <= hi)
+    if not np.all(ok):
+        bad = int(np.flatnonzero(~ok)[0])
+        raise InconsistencyError(f"the bounds of an expected reward cross at state {bad}: lower "
+                                 f"{lo[bad]!r}, value {v[bad]!r}, upper {hi[bad]!r}")
+
+
+# ------------------------------------------------------- step-bounded objectives
+class _Steps:
+    """``x -> opt_c (r_c + g P_c x)`` for a model, with the rounding bound of a step."""
+
+    def __init__(self, mdp: MDP, minimize: bool) -> None:
+        self.matrix = mdp.matrix
+        self.abs_matrix = self.matrix   # (probabilities are non-negative)
+        self.best = SegmentReduce(np.diff(mdp.row_starts), minimize=minimize)
+        sums = np.add.reduceat(mdp.prob, mdp.indptr[:-1]) if mdp.n_transitions else np.zeros(1)
+        self.rho = float(np.abs(sums - 1.0).max()) if len(sums) else 0.0
+        longest = int(np.diff(mdp.indptr).max()) if mdp.n_choices else 1
+        self.eps = (longest + 3) * _U
+
+    def run(self, x: np.ndarray, r: np.ndarray | None, steps: int, g: float = 1.0
+            ) -> tuple[np.ndarray, float, int]:
+        """*steps* applications from *x*; returns the result, an absolute bound on its
+        rounding (and on the model's row sums' deviation from 1) and the steps done
+        (fewer when a step leaves the vector unchanged: so would the others)."""
+        err = 0.0
+        done = 0
+        for _ in range(steps):
+            px = self.matrix @ x
+            q = px * g if g != 1.0 else px
+            if r is not None:
+                q = q + r
+            nxt = self.best(q)
+            size = float(np.max(np.abs(q), initial=0.0))
+            err = g * (err * (1.0 + self.rho) + self.rho * float(np.max(np.abs(x), initial=0.0))) \
+                + self.eps * size
+            done += 1
+            if np.array_equal(nxt, x):
+                x = nxt
+                break
+            x = nxt
+        return x, err, done
+
+
+def cumulative_reward(mdp: MDP, rewards: np.ndarray, steps: int, *, minimize: bool = False,
+                      discount: float | None = None) -> RewardResult:
+    """The maximal (or minimal) expected reward of the first *steps* steps (PRISM's
+    ``C<=k``; with *discount* ``g`` the reward of step ``i`` counts ``g**i``, Storm's
+    ``C<=k discount=g``), by *steps* steps of value iteration (rewards of any sign)."""
+    r = np.asarray(rewards, dtype=np.float64)
+    if r.shape != (mdp.n_choices,) or not np.all(np.isfinite(r)):
+        raise ValueError("rewards must be finite, one per choice")
+    if steps < 0:
+        raise ValueError(f"negative step bound {steps}")
+    dtmc = mdp.n_choices == mdp.n_states
+    st = _Steps(mdp, minimize and not dtmc)
+    g = 1.0 if discount is None else float(discount)
+    x, err, done = st.run(np.zeros(mdp.n_states), r, steps, g)
+    return _stepped(x, err, done, floor=0.0 if np.all(r >= 0) else None)
+
+
+def instantaneous_reward(mdp: MDP, state_reward: np.ndarray, steps: int, *,
+                         minimize: bool = False) -> RewardResult:
+    """The maximal (or minimal) expected state reward at step *steps* (PRISM's ``I=k``;
+    state rewards only, which may be negative)."""
+    w = np.asarray(state_reward, dtype=np.float64)
+    if w.shape != (mdp.n_states,) or not np.all(np.isfinite(w)):
+        raise ValueError("state rewards must be finite, one per state")
+    if steps < 0:
+        raise ValueError(f"negative step bound {steps}")
+    dtmc = mdp.n_choices == mdp.n_states
+    st = _Steps(mdp, minimize and not dtmc)
+    x, err, done = st.run(w.copy(), None, steps)
+    return _stepped(x, err, done, floor=0.0 if np.all(w >= 0) else None)
+
+
+def _stepped(x: np.ndarray, err: float, done: int, floor: float | None = 0.0) -> RewardResult:
+    values = x if floor is None else np.maximum(x, floor)
+    lower = values - err if floor is None else np.maximum(values - err, floor)
+    upper = values + err
+    if not (np.all(lower <= values) and np.all(values <= upper)):
+        raise InconsistencyError("the bounds of a step-bounded expected reward cross")
+    for a in (values, lower, upper):
+        a.setflags(write=False)
+    return RewardResult(values, lower, upper, np.zeros(len(x), dtype=bool), "steps", done, err)
