@@ -119,7 +119,15 @@ def long_run_average(mdp: MDP, state_reward: np.ndarray | None, choice_reward: n
     dtmc = mdp.kind == "dtmc" or mdp.n_choices == mdp.n_states
     minimize = bool(minimize) and not dtmc
     comp, internal, gain, g_lo, g_hi = component_gains(mdp, r, minimize=minimize)
-    return _expected_gain(mdp, comp, internal, gain, g_lo, g_hi, minimize, dtmc)
+    v, lo, hi = _expected_gain(mdp, comp, internal, gain, g_lo, g_hi, minimize, dtmc)
+    if len(r):
+        # every long-run average is a mean of choice rewards: the bounds' rounding never
+        # takes them past the smallest or largest one (a zero reward's bounds are not
+        # [-2e-13, 2e-13])
+        least, most = float(r.min()), float(r.max())
+        lo, hi = np.maximum(lo, least), np.minimum(hi, most)
+        v = np.clip(v, lo, hi)
+    return v, lo, hi
 
 
 def _choice_rewards(mdp: MDP, state_reward, choice_reward) -> np.ndarray:
