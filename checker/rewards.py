@@ -686,24 +686,47 @@ class _Steps:
             ) -> tuple[np.ndarray, float, int]:
         """*steps* applications from *x*; returns the result, an absolute bound on its
         rounding (and on the model's row sums' deviation from 1) and the steps done
-        (fewer when a step leaves the vector unchanged: so would the others)."""
+        (fewer when a step leaves the vector unchanged: so would the others; looked at
+        every :data:`_SAME_EVERY` steps). The rounding bound covers all *steps*: the
+        exact steps from a floating-point fixpoint may still move by each step's rounding,
+        so the steps not done add theirs."""
         err = 0.0
         done = 0
+        r_top = 0.0 if r is None else float(np.max(np.abs(r), initial=0.0))
+        x_top = float(np.max(np.abs(x), initial=0.0))
+        signed = r is not None and bool(np.any(r < 0)) or bool(np.any(x < 0))
         for _ in range(steps):
-            px = self.matrix @ x
-            q = px * g if g != 1.0 else px
+            q = self.matrix @ x
+            if g != 1.0:
+                q *= g
             if r is not None:
-                q = q + r
+                q += r
             nxt = self.best(q)
-            size = float(np.max(np.abs(q), initial=0.0))
-            err = g * (err * (1.0 + self.rho) + self.rho * float(np.max(np.abs(x), initial=0.0))) \
-                + self.eps * size
+            # |q| <= |r| + g (1 + rho) |x| entrywise: the step's rounding is eps of that
+            err = g * (err * (1.0 + self.rho) + self.rho * x_top) \
+                + self.eps * (r_top + g * (1.0 + self.rho) * x_top)
             done += 1
-            if np.array_equal(nxt, x):
-                x = nxt
-                break
+            same = done % _SAME_EVERY == 0 and np.array_equal(nxt, x)
             x = nxt
+            x_top = float(np.max(np.abs(x) if signed else x, initial=0.0))
+            if same:
+                break
+        rest = steps - done
+        if rest > 0:   # e -> a e + b for each step not done (x, hence x_top, unchanged)
+            a = g * (1.0 + self.rho)
+            b = g * self.rho * x_top + self.eps * (r_top + g * (1.0 + self.rho) * x_top)
+            if a == 1.0:
+                err = err + rest * b
+            else:
+                with np.errstate(over="ignore"):
+                    am = float(np.power(a, float(rest)))
+                err = am * err + b * ((am - 1.0) / (a - 1.0))
+            err *= 1.0 + 4 * _U * (1 + math.log2(rest + 1))   # (the closed form's own rounding)
         return x, err, done
+
+
+#: :meth:`_Steps.run` looks for a fixpoint every this many steps
+_SAME_EVERY = 16
 
 
 def cumulative_reward(mdp: MDP, rewards: np.ndarray, steps: int, *, minimize: bool = False,
