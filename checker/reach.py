@@ -104,11 +104,10 @@ __all__ = [
     "reachability",
     "max_reachability",
     "METHODS",
-    "CHECK_SLACK",
     "OPTIMAL_TOLERANCE",
     "IMPROVEMENT_THRESHOLD",
     "MAX_PI_ITERATIONS",
-    "CERTIFY_EXPONENTS",
+    "CERTIFY_TRIES",
     "GAP",
     "II_ITERATIONS",
 ]
@@ -117,11 +116,26 @@ log = logging.getLogger(__name__)
 
 #: the values of *method*
 METHODS = ("auto", "policy", "topological", "interval")
-#: floating-point slack allowed when checking the fixpoint certificates of the bounds
-CHECK_SLACK = 1e-14
-#: the half-widths δ = 10**e tried by the certification, smallest first (10**0 = 1: the
-#: trivial bounds of a probability)
-CERTIFY_EXPONENTS = range(-12, 1)
+#: the unit roundoff of float64 (round to nearest)
+_UNIT = 2.0 ** -53
+#: the absolute allowance per term for underflow: the smallest normal float (so that
+#: arithmetic flushing subnormals to zero is covered too)
+_TINY = 2.0 ** -1022
+#: verifications of a certificate's δ (estimated from the residual, then 1.5 times larger
+#: each time it fails) before that side of the bounds is given up
+CERTIFY_TRIES = 5
+#: rounds of policy iteration that raise the direction of a side checked on every row
+#: (:func:`_raised`), at most
+W_ROUNDS = 4
+#: value-iteration steps of :func:`_raised` before each check
+W_SWEEPS = 20
+#: the largest δ a side checked on every row may take along its direction (built so that
+#: the policy's rows need about 1/2): rows needing more make the direction fall along
+#: them (:func:`_bellman`)
+DELTA_CAP = 4.0
+#: relative residual of an iterative solve of the expected time to leave (a direction for
+#: the certificate, not a value)
+LEAVE_TIME_RTOL = 1e-6
 #: a choice counts as value-optimal if its value is within this of the state's value
 OPTIMAL_TOLERANCE = 1e-11
 #: policy iteration switches a choice only if it improves by more than this
@@ -143,6 +157,9 @@ WHOLE_SHARE = 0.5
 STALL = 1e-15
 #: the upper guess above a stopped lower iterate: relative, and 1e-4 of it absolute
 GUESS = 1e-10
+#: steps of the upper iterate from the guess (at least; half the lower iterate's steps
+#: when more) before the guess is given up
+VERIFY_STEPS = 50
 #: transitions per block of :func:`_maybe_system`
 _BLOCK = 1 << 18
 
@@ -354,36 +371,48 @@ def _groups(lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _solve(a: sp.csc_array, b: np.ndarray, method: str = "auto",
-           x0: np.ndarray | None = None, rtol: float = linalg.RESIDUAL_TOL) -> np.ndarray:
-    """Policy evaluation: LU or BiCGSTAB by structure (:mod:`ltlmdp.linalg`)."""
+           x0: np.ndarray | None = None, rtol: float = linalg.RESIDUAL_TOL,
+           factors: dict | None = None) -> np.ndarray:
+    """Policy evaluation: LU or BiCGSTAB by structure (:mod:`ltlmdp.linalg`); with
+    *factors*, its LU kept there under ``"lu"`` (None after an iterative answer)."""
     try:
-        x, _used = linalg.solve(a, b, method=method, x0=x0, rtol=rtol)
+        x, _used = linalg.solve(a, b, method=method, x0=x0, rtol=rtol, factors=factors)
     except RuntimeError as exc:  # singular: a policy that is not proper
         raise SolverError(f"policy evaluation failed: {exc}") from None
     return x
 
 
 def _evaluate(system: _System, cur: np.ndarray, lin: str, fmt: str, x0: np.ndarray | None,
-              rtol: float = linalg.RESIDUAL_TOL) -> tuple[np.ndarray, sp.sparray]:
-    """The values of the policy *cur* (a row per state), and its matrix ``I - P_cur``."""
+              rtol: float = linalg.RESIDUAL_TOL, factors: dict | None = None
+              ) -> tuple[np.ndarray, sp.sparray]:
+    """The values of the policy *cur* (a row per state), and its matrix ``I - P_cur``;
+    with *factors* (a dict), the LU of that matrix kept in it under ``"lu"`` and the
+    policy under ``"policy"`` (anything it held before is dropped first)."""
     k = len(system.starts)
+    if factors is not None:
+        factors.clear()   # (the last LU is not alive during this factorization)
     a = (sp.identity(k, format=fmt) - system.P[cur]).asformat(fmt)
-    return _solve(a, system.b[cur], lin, x0, rtol), a
+    x = _solve(a, system.b[cur], lin, x0, rtol, factors)
+    if factors is not None:
+        factors["policy"] = cur
+    return x, a
 
 
-def _iterate(system: _System, cur: np.ndarray, *, minimize: bool, lin: str, fmt: str
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+def _iterate(system: _System, cur: np.ndarray, *, minimize: bool, lin: str, fmt: str,
+             factors: dict | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """Policy iteration from the proper policy *cur* (a row per state): evaluate, switch
     each state to its best row where that improves by more than
     :data:`IMPROVEMENT_THRESHOLD`, until nothing does or :data:`MAX_PI_ITERATIONS`.
 
-    Returns the last policy, its values, the row values ``q = b + P v`` and the steps.
+    Returns the last policy, its values, the row values ``q = b + P v`` and the steps;
+    with *factors* (a dict), the LU of the last evaluation is left in it
+    (:func:`_evaluate`), for the certificate's solve with the same matrix.
     """
     v = np.zeros(len(system.starts))
     iterations = 0
     while True:
         iterations += 1
-        v, a = _evaluate(system, cur, lin, fmt, v)
+        v, a = _evaluate(system, cur, lin, fmt, v, factors=factors)
         del a   # (not alive during the next factorization)
         q = system.b + system.P @ v
         best, first = _group_best(q, system.starts, system.grp, minimize)
@@ -396,27 +425,350 @@ def _iterate(system: _System, cur: np.ndarray, *, minimize: bool, lin: str, fmt:
 
 
 def _certify(system: _System, v: np.ndarray, cur: np.ndarray, *, minimize: bool,
-             bounds: tuple[float, float] = (0.0, 1.0), scale: float = 1.0
-             ) -> tuple[float, np.ndarray, np.ndarray]:
-    """``(δ, lower, upper)``: the smallest δ = scale * 10**e (e in :data:`CERTIFY_EXPONENTS`)
-    for which ``v - δ`` and ``v + δ``, clipped to *bounds*, pass the fixpoint checks of
-    the module docstring for the policy *cur*; ``inf`` and the whole range if none does."""
-    b, P, grp = system.b, system.P, system.grp
+             bounds: tuple[float, float] = (0.0, 1.0), scale: float = 1.0,
+             terms: np.ndarray | None = None, lu=None, lin: str = "auto",
+             quotient=None) -> tuple[float, np.ndarray, np.ndarray]:
+    """``(δ, lower, upper)``: bounds around the values *v* of the policy *cur* (a row per
+    state) that the fixpoint checks of the module docstring prove, and δ, the largest
+    distance from *v* to them in units of *scale* (``inf`` when a side could not be
+    certified and takes the whole range *bounds*).
+
+    Every check allows for its own rounding (:func:`_margins`): *terms* is, per row,
+    how many floating-point products and sums made ``b[c] + P[c] x`` (default: the
+    row's entries of ``P`` plus one; a caller whose ``b`` is itself a sum of several
+    floats counts them). The bounds are ``v -+ δ e`` (:func:`_weighted`) with ``e`` the
+    expected residual accumulated until leaving the states, ``(I - P_cur) e = ρ`` for
+    the policy's rows' residuals and rounding margins ``ρ`` (doubled), so ``δ`` is
+    about 1 and each state's bound as tight as its own neighbourhood allows (*lu*, when
+    given, solves with ``I - P_cur``; else the solve is by *lin*).
+
+    For the maximum the lower bound is a sub-fixpoint of *cur*'s operator (below what
+    *cur* achieves: ``e`` also proves *cur* proper, :func:`_proper`) and the upper bound
+    a pre-fixpoint of the Bellman operator (above its least fixpoint, :func:`_bellman`);
+    *quotient*, when given, is called when that check fails: it returns ``(mec,
+    internal)``, each state's maximal end component (-1: none) and the rows that stay
+    inside theirs, and the upper bound is then checked on the quotient of the end
+    components (constant on each, their internal rows left out). For the minimum the
+    lower bound is a sub-fixpoint of the Bellman operator (sound because every policy
+    of the system leaves it with probability 1: for reachability, true of the maybe
+    states of the minimum) and the upper bound a pre-fixpoint of *cur*'s.
+    """
+    b, P = system.b, system.P
     floor, ceiling = bounds
-    for exp in CERTIFY_EXPONENTS:
-        delta = scale * 10.0 ** exp
-        lo = np.maximum(v - delta, floor)
-        hi = np.minimum(v + delta, ceiling)
-        if minimize:   # lo below the Bellman minimum, hi above the policy's operator
-            ok = (np.all(b + P @ lo >= lo[grp] - CHECK_SLACK)
-                  and np.all(b[cur] + P[cur] @ hi <= hi + CHECK_SLACK))
-        else:          # lo below the policy's operator, hi above the Bellman maximum
-            ok = (np.all(b[cur] + P[cur] @ lo >= lo - CHECK_SLACK)
-                  and np.all(b + P @ hi <= hi[grp] + CHECK_SLACK))
-        if ok:
-            return delta, lo, hi
     k = len(v)
-    return math.inf, np.full(k, floor), np.full(k, ceiling)
+    if k == 0:
+        return 0.0, np.zeros(0), np.zeros(0)
+    v = np.clip(v, floor, ceiling)
+    terms = (np.diff(P.indptr) + 1) if terms is None else np.asarray(terms)
+    rel, tiny = _margins(terms)
+    pc = P[cur]
+    own = (b[cur], pc, np.arange(k), rel[cur], tiny[cur])
+    e = _direction(pc, _residual(*own, v), lu, lin)
+    if minimize:
+        hi = _policy_side(own, v, e, lu, lin, upper=True, bounds=bounds)
+        lo = _bellman(system, rel, tiny, v, e, cur, upper=False, bounds=bounds, lin=lin)
+    else:
+        lo = _policy_side(own, v, e, lu, lin, upper=False, bounds=bounds)
+        hi = _bellman(system, rel, tiny, v, e, cur, upper=True, bounds=bounds,
+                      quotient=quotient, lin=lin)
+    failed = lo is None or hi is None
+    lo = np.full(k, floor) if lo is None else np.minimum(lo, v)
+    hi = np.full(k, ceiling) if hi is None else np.maximum(hi, v)
+    if failed:
+        return math.inf, lo, hi
+    return float(max(np.max(v - lo), np.max(hi - v))) / scale, lo, hi
+
+
+def _margins(terms: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, the relative and absolute margins ``(rel, tiny)`` that bound the rounding
+    of a row's value computed in floating point from *terms* nonnegative products and
+    sums (in any order): the exact value lies within ``y rel + tiny`` of the computed
+    ``y`` (:func:`_round_up`, :func:`_round_down`).
+
+    A sum of k products of nonnegative floats has a relative error below
+    ``γ_k = k u / (1 - k u)`` (u = 2^-53) plus an absolute ``k 2^-1075`` for underflow;
+    ``rel = 4 (k + 2) u`` covers ``γ_k`` and the rounding of applying the margin itself,
+    and ``tiny = 4 (k + 2) 2^-1022`` the underflow, also where subnormal results are
+    flushed to zero.
+    """
+    k = 4.0 * (np.asarray(terms, dtype=np.float64) + 2.0)
+    return k * _UNIT, k * _TINY
+
+
+def _round_up(y: np.ndarray, rel: np.ndarray, tiny: np.ndarray) -> np.ndarray:
+    """An upper bound on the exact value of rows computed as *y* (:func:`_margins`)."""
+    return y + (y * rel + tiny)
+
+
+def _round_down(y: np.ndarray, rel: np.ndarray, tiny: np.ndarray) -> np.ndarray:
+    """A lower bound on the exact value of rows computed as *y* (:func:`_margins`), at
+    least 0 (the rows are sums of nonnegative terms)."""
+    return np.maximum(y - (y * rel + tiny), 0.0)
+
+
+def _residual(b, P, grp, rel, tiny, v) -> np.ndarray:
+    """Per row, twice what separates its value from its state's and its rounding margin:
+    the amount the certificate's direction must fall by along the row."""
+    q = b + P @ v
+    return 2.0 * (np.abs(q - v[grp]) + (q * rel + tiny))
+
+
+def _holds(b, P, grp, rel, tiny, x, *, upper: bool, bounds: tuple[float, float]) -> np.ndarray:
+    """Per row c: whether the exact ``b[c] + P[c] x`` is provably at most (*upper*) or at
+    least ``x[grp[c]]``; a state at the top (bottom) of *bounds* needs no check."""
+    y = b + P @ x
+    xi = x[grp]
+    if upper:
+        return (_round_up(y, rel, tiny) <= xi) | (xi >= bounds[1])
+    return (_round_down(y, rel, tiny) >= xi) | (xi <= bounds[0])
+
+
+def _direction(pc, rho: np.ndarray, lu=None, lin: str = "auto") -> np.ndarray | None:
+    """``(I - pc)^{-1} rho`` for the policy matrix *pc* (*lu* solves with ``I - pc`` when
+    given), made nonnegative; None when it cannot be had (a singular matrix: a policy
+    that does not leave). Only a direction for the certificates: its accuracy is not
+    relied on (the checks are)."""
+    k = pc.shape[0]
+    try:
+        if lu is not None:
+            e = lu.solve(rho)
+        else:
+            fmt = "csr" if lin == "iterative" else "csc"
+            a = (sp.identity(k, format=fmt) - pc).asformat(fmt)
+            e, _used = linalg.solve(a, rho, method=lin, rtol=LEAVE_TIME_RTOL)
+    except (RuntimeError, ValueError):
+        return None
+    if not np.all(np.isfinite(e)):
+        return None
+    return np.maximum(e, 0.0)
+
+
+def _proper(pc, rel: np.ndarray, tiny: np.ndarray, e: np.ndarray) -> bool:
+    """Whether *e* proves the policy matrix *pc* proper (every state leaves the states
+    with probability 1): exactly ``pc e < e`` at every state, which a closed set
+    without exit cannot satisfy (its stationary distribution π has ``π pc e = π e``)."""
+    return bool(np.all(_round_up(pc @ e, rel, tiny) < e))
+
+
+def _policy_side(own, v, e, lu, lin, *, upper: bool, bounds: tuple[float, float]
+                 ) -> np.ndarray | None:
+    """The side of the bounds checked on the policy's rows *own* (``(b, P, grp, rel,
+    tiny)`` of them): along the direction *e*, else along the expected time to leave
+    (``(I - P) w = 1``); for the lower side the direction must also prove the policy
+    proper (the sub-fixpoint is then below its values)."""
+    for direction in (e, None):
+        if direction is None:
+            direction = _direction(own[1], np.ones(len(v)), lu, lin)
+        if direction is None:
+            continue
+        if not upper and not _proper(own[1], own[3], own[4], direction):
+            continue
+        x = _weighted(*own, v, direction, upper=upper, bounds=bounds)[0]
+        if x is not None:
+            return x
+    return None
+
+
+def _weighted(b, P, grp, rel, tiny, v, w, *, upper: bool, bounds: tuple[float, float],
+              active: np.ndarray | None = None, cap: float = math.inf
+              ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """``(x, None)``: the tightest ``x = v + δ w`` (*upper*; ``v - δ w`` else), clipped to
+    *bounds*, found to pass :func:`_holds` on the rows (those of the mask *active*,
+    when given); or ``(None, failing)`` with a mask of the rows that failed: those that
+    no δ up to *cap* satisfies. δ is estimated from the residual (solving each row's
+    condition for it), then verified, and grown when the check fails."""
+    floor, ceiling = bounds
+    if active is not None:
+        idx = np.flatnonzero(active)
+        b, P, grp, rel, tiny = b[idx], P[idx], grp[idx], rel[idx], tiny[idx]
+
+    def full(mask: np.ndarray) -> np.ndarray:
+        if active is None:
+            return mask
+        out = np.zeros(len(active), dtype=bool)
+        out[idx[mask]] = True
+        return out
+
+    tv = b + P @ v
+    pw = P @ w
+    vi, wi = v[grp], w[grp]
+    # each row needs c <= δ a: upper, (tv + δ pw)(1 + rel) + tiny <= vi + δ wi; lower,
+    # (tv - δ pw)(1 - rel) - tiny >= vi - δ wi (:func:`_need`)
+    a, c = _need(tv, pw, vi, wi, rel, tiny, upper)
+    pos = (a > 0.0) & (c <= cap * a)
+    delta = float(np.max(c[pos] / a[pos], initial=0.0))
+    failing = c > delta * a
+    failing[pos] = False
+    if failing.any():
+        return None, full(failing)
+    delta = delta * (1.0 + 2.0 ** -20) + 1e-300
+    for _ in range(CERTIFY_TRIES):
+        x = np.minimum(v + delta * w, ceiling) if upper else np.maximum(v - delta * w, floor)
+        ok = _holds(b, P, grp, rel, tiny, x, upper=upper, bounds=bounds)
+        if ok.all():
+            return x, None
+        delta *= 1.5
+    return None, full(~ok)
+
+
+def _need(tv, pw, vi, wi, rel, tiny, upper: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``(a, c)``: per row, ``v + δ w`` (*upper*; ``v - δ w`` else) passes the row's check
+    about when ``c <= δ a``, given the row's value ``tv`` at *v* and ``pw`` at *w*, and its
+    state's ``vi`` and ``wi``; ``c`` also allows for the rounding of ``v -+ δ w`` itself
+    (a unit in the last place of the values)."""
+    room = 2.0 * _UNIT * (vi + tv)
+    if upper:
+        return wi - (1.0 + rel) * pw, (1.0 + rel) * tv + tiny - vi + room
+    return wi - (1.0 - rel) * pw, vi - (1.0 - rel) * tv + tiny + room
+
+
+def _bellman(system: _System, rel: np.ndarray, tiny: np.ndarray, v: np.ndarray,
+             e: np.ndarray | None, cur: np.ndarray, *, upper: bool,
+             bounds: tuple[float, float], quotient=None, lin: str = "auto"
+             ) -> np.ndarray | None:
+    """The side of the bounds checked on every row (the Bellman operator's): ``v -+ δ e``
+    for *cur*'s direction *e*; when that fails, with *e* raised to the longest
+    accumulated need over the rows (rows tied in value with their state's need the
+    direction to fall along them too: :func:`_raised`), and then, for the maximum
+    (*upper*) when *quotient* gives end components, the same on the quotient of the end
+    components. None when nothing passes."""
+    b, P, grp = system.b, system.P, system.grp
+    k = len(v)
+    if e is not None:
+        x = _weighted(b, P, grp, rel, tiny, v, e, upper=upper, bounds=bounds, cap=DELTA_CAP)[0]
+        if x is not None:
+            return x
+    col = np.arange(k)        # each state's state in the quotient
+    n_q = k
+    rows_q = cur              # a row per quotient state
+    active = None             # the rows checked (None: all)
+    v_ex = v                  # the values, constant on each end component
+    e_q = e
+    for attempt in range(2):
+        if attempt:   # the quotient of the end components
+            if not upper or quotient is None:
+                return None
+            mec, internal = quotient()
+            if not np.any(mec >= 0):
+                return None
+            rep = np.arange(k)
+            first = np.full(int(mec.max()) + 1, k)
+            np.minimum.at(first, mec[mec >= 0], np.flatnonzero(mec >= 0))
+            rep = np.where(mec >= 0, first[np.maximum(mec, 0)], rep)
+            kept = np.flatnonzero(rep == np.arange(k))
+            n_q = len(kept)
+            pos = np.full(k, -1, dtype=np.int64)
+            pos[kept] = np.arange(n_q)
+            col = pos[rep]
+            vq = np.full(n_q, -np.inf)
+            np.maximum.at(vq, col, v)
+            v_ex = vq[col]
+            active = ~np.asarray(internal, dtype=bool)
+            # an end component's row: its best row that leaves it
+            rows_q = cur[kept].copy()
+            leaving = np.flatnonzero(active & (mec[grp] >= 0))
+            if np.any(np.bincount(col[grp[leaving]], minlength=n_q)[col[mec >= 0]] == 0):
+                return None   # (an end component without a way out: not a maybe state)
+            q = b[leaving] + P[leaving] @ v_ex
+            best = _first_per_group(leaving, col[grp[leaving]], -q)
+            rows_q[col[grp[best]]] = best
+            del q, leaving, best
+            rho = _residual(b[rows_q], P[rows_q], kept, rel[rows_q], tiny[rows_q], v_ex)
+            e_q = _direction(_quotient_rows(P, rows_q, col, n_q), rho, lin=lin)
+            if e_q is None:
+                return None
+            x = _weighted(b, P, grp, rel, tiny, v_ex, e_q[col], upper=upper, bounds=bounds,
+                          active=active, cap=DELTA_CAP)[0]
+            if x is not None:
+                return x
+        if e_q is None:
+            continue
+        x = _raised(b, P, grp, rel, tiny, v_ex, e_q, col, rows_q, active, upper=upper,
+                    bounds=bounds, lin=lin)
+        if x is not None:
+            return x
+    return None
+
+
+def _raised(b, P, grp, rel, tiny, v, e, col, rows_q, active, *, upper: bool,
+            bounds: tuple[float, float], lin: str) -> np.ndarray | None:
+    """The certificate along the direction *e* (a value per quotient state; *col*: each
+    state's) raised to the longest accumulated need over the rows (of the mask
+    *active*, when given): ``e = max_c (r_c + P_c e)`` with ``r_c`` twice what row c
+    needs (rows tied in value with their state's: the direction must fall along them)
+    or, for a row with room to spare, that room (negative: the direction may rise
+    along it by that much), finite when no end component is among the rows.
+
+    By :data:`W_SWEEPS` steps of value iteration from *e*, then rounds of policy
+    iteration from the rows *rows_q* (one per quotient state), each a solve and as many
+    steps again, up to :data:`W_ROUNDS`; the certificate (:func:`_weighted`) is tried
+    after each. None when nothing passes."""
+    idx = np.arange(len(b)) if active is None else np.flatnonzero(active)
+    g = col[grp[idx]]
+    order = np.argsort(g, kind="stable")
+    idx, g = idx[order], g[order]
+    seg = np.flatnonzero(np.r_[True, g[1:] != g[:-1]])
+    at = g[seg]
+    pt = P[idx]
+    tv = b[idx] + pt @ v
+    r_rel = rel[idx]
+    zero = np.zeros(len(idx))
+    need = _need(tv, zero, v[grp[idx]], zero, r_rel, tiny[idx], upper)[1]
+    r = np.where(need > 0.0, 2.0 * need, need)
+    del tv, zero
+    sign = 1.0 + r_rel if upper else 1.0 - r_rel
+    r_row = np.zeros(len(b))
+    r_row[idx] = r
+    n_q = len(rows_q)
+    rows_q = np.asarray(rows_q).copy()
+    seg_of = np.repeat(np.arange(len(seg)), np.diff(np.append(seg, len(idx))))
+    pos_of = np.full(len(b), -1, dtype=np.int64)   # each row's place in idx
+    pos_of[idx] = np.arange(len(idx))
+    e = e.copy()
+    for rnd in range(W_ROUNDS + 1):
+        if rnd:
+            # a step of policy iteration: each quotient state's row of the largest
+            # r_c + P_c e, where it beats its current row's
+            q = r + sign * (pt @ e[col])
+            top = np.maximum.reduceat(q, seg)
+            at_top = np.flatnonzero(q == top[seg_of])
+            first = at_top[np.searchsorted(at_top, seg)]
+            mine = q[pos_of[rows_q[at]]]
+            better = top > mine + 1e-9 * np.abs(top)
+            if not better.any():
+                break
+            rows_q[at[better]] = idx[first[better]]
+            found = _direction(_quotient_rows(P, rows_q, col, n_q), r_row[rows_q], lin=lin)
+            if found is None:
+                return None
+            e = np.maximum(e, found)
+        for _ in range(W_SWEEPS):
+            top = np.maximum.reduceat(r + sign * (pt @ e[col]), seg)
+            e[at] = np.maximum(e[at], top)
+        x, _failing = _weighted(b, P, grp, rel, tiny, v, e[col], upper=upper, bounds=bounds,
+                                active=active, cap=DELTA_CAP)
+        if x is not None:
+            return x
+    return None
+
+
+def _first_per_group(items: np.ndarray, groups: np.ndarray, key: np.ndarray) -> np.ndarray:
+    """Per group present in *groups*, the item of *items* with the smallest *key* (ties:
+    the first)."""
+    if len(items) == 0:
+        return items
+    order = np.lexsort((key, groups))
+    g = groups[order]
+    return items[order[np.r_[True, g[1:] != g[:-1]]]]
+
+
+def _quotient_rows(P, rows_q: np.ndarray, col: np.ndarray, n: int) -> sp.csr_array:
+    """The matrix of the rows *rows_q* (one per quotient state) with the columns merged
+    into the quotient's (*col*: each state's quotient state)."""
+    m = P[rows_q]
+    out = sp.csr_array((m.data, col[m.indices], m.indptr), shape=(len(rows_q), n))
+    out.sum_duplicates()
+    return out
 
 
 def _maybe_system(mdp: MDP, maybe: np.ndarray, p1: np.ndarray, mch: np.ndarray,
@@ -535,14 +887,16 @@ def _policy_method(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.ndarray,
     # rows for the iteration's products (a CSR matvec gathers; a CSC one scatters), columns
     # for the LU
     fmt = "csr" if lin == "iterative" else "csc"
-    cur, v, q, iterations = _iterate(system, cur, minimize=minimize, lin=lin, fmt=fmt)
+    factors: dict = {}
+    cur, v, q, iterations = _iterate(system, cur, minimize=minimize, lin=lin, fmt=fmt,
+                                     factors=factors)
     cur2, v2 = cur, v
     if want_policy and not minimize:
         # among the optimal choices, one closer to prob1 along optimal choices
         fin_choice = _toward(mdp, p1, ms, mch, q >= v[grp] - OPTIMAL_TOLERANCE, mch[cur])
         cur2 = np.searchsorted(mch, fin_choice)
         if not np.array_equal(cur2, cur):
-            v2, _a = _evaluate(system, cur2, lin, fmt, v)
+            v2, _a = _evaluate(system, cur2, lin, fmt, v, factors=factors)
             del _a
             if np.any(v2 < v - 1e-9):  # tie-break lost value: keep PI policy
                 log.debug("tie-broken policy lost value; keeping the policy-iteration policy")
@@ -550,20 +904,33 @@ def _policy_method(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.ndarray,
     del q
     policy[ms] = mch[cur2]
     v2 = np.clip(v2, 0.0, 1.0)
-    delta, lo, hi = _certify(system, v2, cur2, minimize=minimize)
+    # each row's value b + P x is a sum over the choice's transitions (those into prob1
+    # summed into b)
+    terms = (mdp.indptr[mch + 1] - mdp.indptr[mch]).astype(np.int64)
+    quotient = (None if minimize or mdp.n_choices == mdp.n_states
+                else (lambda: _maybe_ecs(mdp, maybe, m_idx, mch)))
+
+    def certify(v2):
+        lu = factors.get("lu") if factors.get("policy") is cur2 else None
+        return _certify(system, v2, cur2, minimize=minimize, terms=terms, lu=lu, lin=lin,
+                        quotient=quotient)
+
+    delta, lo, hi = certify(v2)
     for rtol, how in ((1e-3 * linalg.RESIDUAL_TOL, "iterative"), (linalg.RESIDUAL_TOL, "direct")):
         if not (delta > 1e-9 and lin == "iterative"):
             break
         # not accurate enough: iterate on, from the answer, to a 1000 times smaller
         # residual (a sparse LU of these chains can take gigabytes), then the LU's answer
-        x, _a = _evaluate(system, cur2, how, fmt, v2 if how == "iterative" else None, rtol)
+        x, _a = _evaluate(system, cur2, how, fmt, v2 if how == "iterative" else None, rtol,
+                          factors=factors)
         del _a
         v2 = np.clip(x, 0.0, 1.0)
-        delta, lo, hi = _certify(system, v2, cur2, minimize=minimize)
-    if delta >= 1.0:
-        log.warning("could not certify the reachability values; reporting the trivial "
-                    "bounds [0, 1]")
-    del system, b_all, p_all, grp, starts, mch, m_idx
+        delta, lo, hi = certify(v2)
+    factors.clear()
+    if math.isinf(delta):
+        log.info("could not certify the reachability values tightly; a side of the bounds "
+                 "is the trivial one")
+    del system, b_all, p_all, grp, starts, mch, m_idx, terms
     values = np.where(p1, 1.0, 0.0)
     values[ms] = v2
     lower = values.copy()   # (made here: two arrays per state less during the solve)
@@ -571,6 +938,18 @@ def _policy_method(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.ndarray,
     lower[ms] = lo
     upper[ms] = hi
     return values, lower, upper, policy, iterations
+
+
+def _maybe_ecs(mdp: MDP, maybe: np.ndarray, m_idx: np.ndarray, mch: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """``(mec, internal)`` of the maximal end components among the maybe states: each
+    maybe state's component (-1: none), and per maybe-state choice whether it stays
+    inside its component (:func:`_certify`'s *quotient*)."""
+    from checker.graph import mec_decomposition
+
+    d = mec_decomposition(mdp, restrict=maybe)
+    ms = np.flatnonzero(maybe)
+    return np.asarray(d.mec_of_state)[ms].astype(np.int64), np.asarray(d.choices)[mch]
 
 
 # ---------------------------------------------- methods "topological", "interval"
@@ -652,7 +1031,9 @@ def _whole(mdp: MDP, p0: np.ndarray, p1: np.ndarray
 def _single_states(mdp: MDP, states: np.ndarray, X: np.ndarray, policy: np.ndarray,
                    minimize: bool) -> None:
     """Closed form for components of one state: ``max_c (P_c x_out) / (1 - P_c(self))``
-    (``min_c`` when minimising), for the value and both bounds."""
+    (``min_c`` when minimising), for the value and both bounds; the bounds rounded
+    outwards (:func:`_margins` for the sums; ``1 - stay`` and the quotient within half a
+    unit in the last place, one float further out)."""
     rs = mdp.row_starts
     n_ch = rs[states + 1] - rs[states]
     ch = concat_ranges(rs[states], n_ch)
@@ -664,14 +1045,40 @@ def _single_states(mdp: MDP, states: np.ndarray, X: np.ndarray, policy: np.ndarr
     self_loop = succ == owner[t_choice]
     stay = np.bincount(t_choice, weights=np.where(self_loop, prob, 0.0), minlength=len(ch))
     leave = np.where(stay < 1.0, 1.0 - stay, np.inf)       # a pure self-loop contributes 0
+    # the exact self-loop probability: one entry is exact, a sum of several is rounded
+    n_self = np.bincount(t_choice, weights=self_loop, minlength=len(ch))
+    srel, stiny = _margins(n_self)
+    several = n_self > 1
+    stay_lo = np.where(several, _round_down(stay, srel, stiny), stay)
+    stay_hi = np.where(several, _round_up(stay, srel, stiny), stay)
+    pure = ~several & (stay == 1.0)    # exactly a self-loop: no constraint (contributes 0)
+    leave_lo = np.where(pure, np.inf, _one_minus(stay_hi, up=False))
+    leave_hi = np.where(pure, np.inf, _one_minus(stay_lo, up=True))
+    rel, tiny = _margins(t_len - n_self)
     w = np.where(self_loop, 0.0, prob)
     starts, grp = _groups(n_ch)
     for col in range(3):
         out = np.bincount(t_choice, weights=w * X[succ, col], minlength=len(ch))
-        best, first = _group_best(out / leave, starts, grp, minimize)
+        if col == 0:
+            val = out / leave
+        elif col == 1:
+            val = np.nextafter(_round_down(out, rel, tiny) / leave_hi, -np.inf)
+        else:
+            with np.errstate(divide="ignore"):
+                val = np.where(leave_lo > 0.0, np.nextafter(
+                    _round_up(out, rel, tiny) / np.where(leave_lo > 0.0, leave_lo, 1.0), np.inf),
+                    np.inf)
+        best, first = _group_best(val, starts, grp, minimize)
         X[states, col] = np.clip(best, 0.0, 1.0)
         if col == 0:
             policy[states] = ch[first]
+
+
+def _one_minus(s: np.ndarray, *, up: bool) -> np.ndarray:
+    """``1 - s`` rounded up (*up*) or down: exact for s >= 1/2 (Sterbenz), else within half
+    a unit in the last place, so one float further out."""
+    r = 1.0 - s
+    return np.where(s >= 0.5, r, np.nextafter(r, np.inf if up else -np.inf))
 
 
 def _components(mdp: MDP, states: np.ndarray, X: np.ndarray, policy: np.ndarray,
@@ -697,6 +1104,17 @@ def _components(mdp: MDP, states: np.ndarray, X: np.ndarray, policy: np.ndarray,
     best_of = SegmentReduce(n_ch, minimize=minimize)
     c_lo, c_hi = np.ascontiguousarray(c_out[:, 1]), np.ascontiguousarray(c_out[:, 2])
     starts, grp = _groups(n_ch)
+    # every row's value is a sum over the choice's transitions: its rounding margins
+    rel, tiny = _margins(t_len)
+
+    def lower(x):
+        """One step of the lower iterate, rounded down: below the exact step, so by
+        induction below the least fixpoint (the values)."""
+        return best_of(_round_down(m_in @ x + c_lo, rel, tiny))
+
+    def upper(x):
+        """One step of the upper iterate, rounded up (and at most 1)."""
+        return np.minimum(best_of(_round_up(m_in @ x + c_hi, rel, tiny)), 1.0)
 
     def finish(lo, hi, step):
         x = np.clip(lo, 0.0, 1.0)
@@ -722,9 +1140,10 @@ def _components(mdp: MDP, states: np.ndarray, X: np.ndarray, policy: np.ndarray,
         rate = (now / before) ** 0.01
         return step + np.log(stop / now) / np.log(rate) > budget
 
-    # the lower iterate from 0 until it stops moving, then a guess just above it that is
-    # checked to be a pre-fixpoint (then an upper bound; tried again once the iterate has
-    # stopped entirely); else the upper iterate from 1
+    # the lower iterate from 0 until it stops moving, then a guess just above it,
+    # iterated until a step of the upper iterate does not raise it anywhere: then it is a
+    # pre-fixpoint, an upper bound (optimistic value iteration; tried again once the lower
+    # iterate has stopped entirely); else the upper iterate from 1
     lo = np.zeros(k)
     seen: dict[int, float] = {}
     step = 0
@@ -732,29 +1151,37 @@ def _components(mdp: MDP, states: np.ndarray, X: np.ndarray, policy: np.ndarray,
     hopeless = False
     while step < budget:
         step += 1
-        new = best_of(m_in @ lo + c_lo)
+        new = lower(lo)
         if step % 10 == 0:
             moved = float((new - lo).max())
             if moved <= stall:
-                guess = np.minimum(1.0, new * (1.0 + GUESS) + GUESS * 1e-4)
-                f_guess = best_of(m_in @ guess + c_hi)
-                if bool(np.all(f_guess <= guess + CHECK_SLACK)):
-                    return finish(new, np.maximum(f_guess, new), step)
+                lo = new
+                guess = np.minimum(1.0, lo * (1.0 + GUESS) + GUESS * 1e-4)
+                for _ in range(min(max(VERIFY_STEPS, step // 2), budget - step)):
+                    step += 1
+                    nxt = upper(guess)
+                    lo = lower(lo)
+                    if np.all(nxt <= guess):
+                        return finish(lo, nxt, step)
+                    if not np.any(nxt < guess):   # raised everywhere it moved: too low
+                        break
+                    guess = nxt
                 if stall == 0.0:
-                    lo = new
                     break
                 stall = 0.0
-            elif too_slow(step, max(moved, 1e-300), seen, STALL):
+                continue
+            if too_slow(step, max(moved, 1e-300), seen, STALL):
                 lo = new
                 hopeless = True   # (the upper iterate would not do better)
                 break
         lo = new
+    # every upper iterate from 1 is an upper bound (the values are at most 1)
     hi = np.ones(k)
     seen = {}
     while step < budget and not hopeless:
         step += 1
-        lo = best_of(m_in @ lo + c_lo)
-        hi = best_of(m_in @ hi + c_hi)
+        lo = lower(lo)
+        hi = upper(hi)
         if step % 10:
             continue
         gap = float((hi - lo).max())
@@ -812,11 +1239,13 @@ def _policy_iteration(mdp, states, ch, n_ch, t_len, succ, prob, loc, X, policy,
     else:
         values, lower, upper, choice, iterations = _policy_method(
             sub, tgt, p0, tgt | one, minimize=minimize, want_policy=False)
-    # the values are 1-Lipschitz in the outside values: widen by their distance to the bounds
-    below = float((xv - X[out_states, 1]).max()) if len(xv) else 0.0
-    above = float((X[out_states, 2] - xv).max()) if len(xv) else 0.0
+    # the values are monotone and 1-Lipschitz in the outside values (the rows sum to at
+    # most 1): widen by their largest distance to the bounds (each difference rounded out)
+    up, down = np.inf, -np.inf
+    below = float(np.nextafter(xv - X[out_states, 1], up).max()) if len(xv) else 0.0
+    above = float(np.nextafter(X[out_states, 2] - xv, up).max()) if len(xv) else 0.0
     X[states, 0] = np.asarray(values[:k])
-    X[states, 1] = np.clip(np.asarray(lower[:k]) - below, 0.0, 1.0)
-    X[states, 2] = np.clip(np.asarray(upper[:k]) + above, 0.0, 1.0)
+    X[states, 1] = np.clip(np.nextafter(np.asarray(lower[:k]) - max(below, 0.0), down), 0.0, 1.0)
+    X[states, 2] = np.clip(np.nextafter(np.asarray(upper[:k]) + max(above, 0.0), up), 0.0, 1.0)
     policy[states] = ch[np.asarray(choice[:k])]   # sub-model choice j is ch[j]
     return int(iterations)

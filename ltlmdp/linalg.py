@@ -396,8 +396,8 @@ def _iterate(a, b: np.ndarray, x0: np.ndarray | None, target: float, inner_rtol:
 
 def solve(a: sp.sparray | sp.spmatrix, b: np.ndarray, *, method: str = "auto",
           x0: np.ndarray | None = None, rtol: float = RESIDUAL_TOL, atol: float | None = None,
-          inner_rtol: float | None = None, timings: dict | None = None
-          ) -> tuple[np.ndarray, str]:
+          inner_rtol: float | None = None, timings: dict | None = None,
+          factors: dict | None = None) -> tuple[np.ndarray, str]:
     """Solve ``a x = b``; returns ``(x, method used)``.
 
     ``"iterative"`` runs BiCGSTAB, then GMRES (warm-started from *x0*, each with
@@ -407,14 +407,18 @@ def solve(a: sp.sparray | sp.spmatrix, b: np.ndarray, *, method: str = "auto",
     grows 1000-fold, or a restart ends above the starting residual), and for
     ``"direct"``, a sparse LU with one refinement step is used. With *timings* (a
     dict) the seconds spent iterating and in the LU are added under ``"iterative"``
-    and ``"direct"``.
+    and ``"direct"``. With *factors* (a dict) the LU is kept in it under ``"lu"`` (None
+    when the iteration's answer was accepted): an object whose ``solve(b)`` solves
+    with *a* again.
 
     Raises
     ------
     RuntimeError
         From the LU when *a* is singular.
     """
-    x, used, _lu = _solve(a, b, method, x0, rtol, atol, inner_rtol, timings)
+    x, used, lu = _solve(a, b, method, x0, rtol, atol, inner_rtol, timings)
+    if factors is not None:
+        factors["lu"] = lu
     return x, used
 
 

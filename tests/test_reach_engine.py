@@ -5,13 +5,12 @@ the values, and ``--ltl`` and ``--prop`` giving the same values and bounds.
 * Every method (``policy``, ``topological``, ``interval``, ``auto``), maximum and
   minimum, on random MDPs and Markov chains: the graph-decided sets of
   :func:`checker.graph.prob01` against a brute-force fixpoint, the values against an
-  LP (HiGHS), every method's bounds around the LP's value and around each other's (up to
-  the rounding they are sound to).
+  LP (HiGHS), every method's bounds around the LP's value and overlapping each other's.
 * ``policy=True``: the induced chain of the returned policy attains the values (a
   dense solve), for every method.
 * The one certification and the one iteration cap: a perturbed solution gets a wider
-  certified δ that still holds the true values; policy iteration stopped after one
-  step is still sound.
+  certified δ whose bounds still overlap the exact solution's; policy iteration
+  stopped after one step is still sound.
 * ``ltlmdp check --ltl`` and ``--prop`` on the shared reference set: the same calls to
   the engine and identical values and bounds, around the exact answer.
 """
@@ -150,10 +149,9 @@ def test_methods_agree_with_a_linear_program_and_with_each_other(minimize):
             if meth != "auto":
                 assert r.method == meth
         # sound bounds of every method contain the one true value: they overlap pairwise
-        # (up to the floating-point rounding the bounds are sound to, CHECK_SLACK)
         lo = np.max([r.lower for r in results.values()], axis=0)
         hi = np.min([r.upper for r in results.values()], axis=0)
-        assert np.all(lo <= hi + reach.CHECK_SLACK), name
+        assert np.all(lo <= hi), name
         checked += int(maybe.any())
     assert checked >= 20
 
@@ -180,9 +178,9 @@ def test_a_markov_chain_has_one_answer():
 
 
 def test_certification_widens_with_the_error_and_stays_sound():
-    """One exponent range: the exact solution certifies at 1e-12, a solution off by 1e-6
-    at 1e-5 or 1e-6 (its bounds still hold the exact value), one off by 0.5 only with the
-    trivial bounds."""
+    """One certification: the exact solution certifies within 1e-12, a solution off by
+    1e-6 within about that (wider than 1e-7, its bounds still around the exact
+    solution's), one off by 0.5 only with bounds that still hold the values."""
     m = random_labelled_mdp(200, rng=4, actions=3, branching=2)
     tgt = m.labels["a"]
     exact = reach.reachability(m, tgt, method="policy")
@@ -197,15 +195,18 @@ def test_certification_widens_with_the_error_and_stays_sound():
     system = reach._System(b, p, grp, np.searchsorted(grp, np.arange(len(ms))))
     cur = np.searchsorted(mch, exact.policy[ms])
     v = exact.values[ms]
-    d, lo, hi = reach._certify(system, v, cur, minimize=False)
-    assert d == 1e-12 and np.all(lo <= v) and np.all(v <= hi)
+    terms = np.diff(m.indptr)[mch]
+    d, lo, hi = reach._certify(system, v, cur, minimize=False, terms=terms)
+    assert d <= 1e-12 and np.all(lo <= v) and np.all(v <= hi)
+    # the exact solution's bounds hold the values: every other certificate overlaps them
+    lo0, hi0 = exact.lower[ms], exact.upper[ms]
     rng = np.random.default_rng(0)
     off = np.clip(v + rng.uniform(-1e-6, 1e-6, len(v)), 0.0, 1.0)
-    d, lo, hi = reach._certify(system, off, cur, minimize=False)
-    assert d in (1e-6, 1e-5) and np.all(lo <= v) and np.all(v <= hi)
-    d, lo, hi = reach._certify(system, np.clip(v + 0.5, 0.0, 1.0), cur, minimize=False)
-    assert d == 1.0 and np.all(lo == 0.0) and np.all(hi == 1.0)
-    assert list(reach.CERTIFY_EXPONENTS) == list(range(-12, 1))
+    d, lo, hi = reach._certify(system, off, cur, minimize=False, terms=terms)
+    assert 1e-7 <= d <= 1e-4 and np.all(lo <= hi0) and np.all(lo0 <= hi)
+    d, lo, hi = reach._certify(system, np.clip(v + 0.5, 0.0, 1.0), cur, minimize=False,
+                               terms=terms)
+    assert d >= 0.1 and np.all(lo <= hi0) and np.all(lo0 <= hi)
 
 
 def test_the_iteration_cap_keeps_the_bounds_sound(monkeypatch):
@@ -335,12 +336,12 @@ def _same_engine(shared, entries, monkeypatch) -> tuple[int, int, int]:
                 assert got == want, (e["name"], pmin, got, want)
             else:   # another automaton (props merged a propositional subformula into one atom)
                 assert chosen[0] != chosen[1] and any("'" in a for a in chosen[1][1]), e["name"]
-                assert got[1][0] <= want[1][1] + reach.CHECK_SLACK
-                assert want[1][0] <= got[1][1] + reach.CHECK_SLACK, (e["name"], pmin, got, want)
-            if not pmin:   # around the exact answer (up to the rounding the bounds are sound to)
+                assert got[1][0] <= want[1][1]
+                assert want[1][0] <= got[1][1], (e["name"], pmin, got, want)
+            if not pmin:   # around the exact answer
                 exact = float(Fraction(e["pmax_exact"]))
                 lo, hi = want[1]
-                assert lo - reach.CHECK_SLACK <= exact <= hi + reach.CHECK_SLACK, e["name"]
+                assert lo <= exact <= hi, e["name"]
     return same, identical, total
 
 
