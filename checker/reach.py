@@ -110,6 +110,8 @@ __all__ = [
     "CERTIFY_TRIES",
     "GAP",
     "II_ITERATIONS",
+    "EXACT_RTOL",
+    "EXACT_ATOL",
 ]
 
 log = logging.getLogger(__name__)
@@ -153,13 +155,14 @@ BIG_COMPONENT = 10_000
 #: ... and when such components hold this share of the maybe states, the maximum is
 #: solved on all of them at once (:func:`_few_large`)
 WHOLE_SHARE = 0.5
-#: the lower iterate has stopped when no value moves by more than this in a step
+#: the lower iterate has stopped when no value moves by more than this in a step (relative
+#: to the group's largest value)
 STALL = 1e-15
-#: the upper guess above a stopped lower iterate: relative, and 1e-4 of it absolute
-GUESS = 1e-10
-#: steps of the upper iterate from the guess (at least; half the lower iterate's steps
-#: when more) before the guess is given up
-VERIFY_STEPS = 50
+#: the exact solve is tried when the bounds at an initial state are wider than this
+#: share of its value ...
+EXACT_RTOL = 1e-9
+#: ... or than this where the value is about 0
+EXACT_ATOL = 1e-12
 #: transitions per block of :func:`_maybe_system`
 _BLOCK = 1 << 18
 
@@ -180,8 +183,11 @@ class ReachResult:
         needed it)
     delta : the largest distance from a value to its bounds
     method : the numeric method used (``"policy"``, ``"topological"`` or ``"interval"``;
-        ``"auto"`` says which it chose)
+        ``"auto"`` says which it chose), or ``"exact"`` when the exact solve gave the
+        values and bounds
     sweeps : value- and interval-iteration steps of the components, summed
+    exact : ``""`` when the float bounds were tight enough, ``"solved"`` when the exact
+        solve was made, else why it was not (``"too large: ..."``, ``"failed: ..."``)
     """
 
     values: np.ndarray
@@ -194,10 +200,12 @@ class ReachResult:
     delta: float
     method: str = "policy"
     sweeps: int = 0
+    exact: str = ""
 
 
 def reachability(mdp: MDP, target: np.ndarray, *, minimize: bool = False,
-                 method: str = "auto", policy: bool = False) -> ReachResult:
+                 method: str = "auto", policy: bool = False, exact: bool = True
+                 ) -> ReachResult:
     """The maximal (or, with *minimize*, minimal) probability of reaching *target* at
     every state, with sound bounds (see the module docstring).
 
@@ -218,6 +226,11 @@ def reachability(mdp: MDP, target: np.ndarray, *, minimize: bool = False,
         Without it the policy is an optimal choice on the maybe states and the first
         choice elsewhere; the values and bounds do not depend on it, except that
         ``"auto"`` picks ``"policy"`` for the maximum with it.
+    exact : bool
+        Solve the maybe states exactly (:mod:`checker.exact`) when the bounds at the
+        initial states are wider than :data:`EXACT_RTOL` of their values
+        (:data:`EXACT_ATOL` about 0) and the system is within the exact solve's limits
+        (default; ``ReachResult.exact`` says what happened).
 
     Returns
     -------
@@ -281,6 +294,18 @@ def reachability(mdp: MDP, target: np.ndarray, *, minimize: bool = False,
                 q = (mdp.matrix @ values)[mch]
                 optimal = q >= values[mdp.choice_state[mch]] - OPTIMAL_TOLERANCE
                 choice[ms] = _toward(mdp, p1, ms, mch, optimal, choice[ms])
+    note = ""
+    if exact and maybe.any():
+        asked = np.asarray(mdp.initial_states)
+        asked = asked[maybe[asked]]
+        if _too_wide(values[asked], lower[asked], upper[asked]):
+            got = _exact_maybe(mdp, maybe, p1, choice, minimize=minimize, dtmc=dtmc)
+            if isinstance(got, str):
+                note = got
+                log.info("the bounds are wide and the exact solve was not made: %s", got)
+            else:
+                values, lower, upper, choice = got
+                used, note = "exact", "solved"
     lower = np.minimum(lower, values)
     upper = np.maximum(upper, values)
     # not decided by the graph: never surely 0 or 1 (rounding may have reached them)
@@ -290,7 +315,102 @@ def reachability(mdp: MDP, target: np.ndarray, *, minimize: bool = False,
     choice = choice.astype(np.int64, copy=False)
     for a in (values, lower, upper, choice, p0, p1):
         a.setflags(write=False)
-    return ReachResult(values, lower, upper, p0, p1, choice, iterations, delta, used, sweeps)
+    return ReachResult(values, lower, upper, p0, p1, choice, iterations, delta, used, sweeps,
+                       note)
+
+
+def _too_wide(v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """Whether bounds are wider than :data:`EXACT_RTOL` of the value (or
+    :data:`EXACT_ATOL` where the value is about 0) at some state."""
+    return bool(np.any(hi - lo > np.maximum(EXACT_RTOL * np.abs(v), EXACT_ATOL)))
+
+
+def _exact_maybe(mdp: MDP, maybe: np.ndarray, p1: np.ndarray, choice: np.ndarray, *,
+                 minimize: bool, dtmc: bool
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | str:
+    """The maybe states solved exactly (:mod:`checker.exact`): ``(values, lower, upper,
+    policy)`` over all states, the bounds the floats just around the exact values; or
+    why it was not made (a limit of :data:`checker.exact.DEFAULT_LIMITS`).
+
+    A Markov chain is one exact solve; an MDP exact policy iteration from the float
+    policy *choice* (for the maximum made proper first: the states it keeps among the
+    maybe states forever take the choice closest to the probability-1 states)."""
+    from checker import exact as ex
+
+    limits = ex.DEFAULT_LIMITS
+    ms = np.flatnonzero(maybe)
+    k = len(ms)
+    if k > limits.unknowns:
+        return f"too large: {k:,} unknowns, more than the exact solve's {limits.unknowns:,}"
+    cs = mdp.choice_state
+    m_idx = np.full(mdp.n_states, -1, dtype=np.int64)
+    m_idx[ms] = np.arange(k)
+    mch = np.flatnonzero(maybe[cs])
+    lens = (mdp.indptr[mch + 1] - mdp.indptr[mch]).astype(np.int64)
+    if int(lens.sum()) + k > limits.fill:
+        return (f"too large: {int(lens.sum()):,} transitions, more than the exact solve's "
+                f"{limits.fill:,} entries")
+    dist = None
+    if not minimize and not dtmc:
+        in_maybe = np.zeros(mdp.n_choices, dtype=bool)
+        in_maybe[mch] = True
+        dist = attractor_distance(mdp, p1, choices=in_maybe, restrict=maybe | p1)
+    _b, P, near = _maybe_system(mdp, maybe, p1, mch, m_idx, dist)
+    # the constants exactly: each choice's probabilities of moving into p1, summed exactly
+    tr = concat_ranges(mdp.indptr[mch], lens)
+    into = p1[mdp.succ[tr]]
+    counts = np.bincount(np.repeat(np.arange(len(mch)), lens), weights=into,
+                         minlength=len(mch)).astype(np.int64)
+    ptr = np.concatenate([[0], np.cumsum(counts)])
+    b = ex.row_sums_exact(ptr, mdp.prob[tr][into])
+    grp = m_idx[cs[mch]]
+    starts = np.searchsorted(grp, np.arange(k))
+    try:
+        if dtmc:
+            x = ex.solve_exact(P, b, limits=limits)
+            cur = np.arange(k)
+        else:
+            cur = np.searchsorted(mch, choice[ms])
+            if not minimize:
+                cur = _made_proper(P, lens, cur, near, grp, k)
+            x, cur, _it = ex.policy_iteration_exact(P, b, starts, cur, minimize=minimize,
+                                                    limits=limits)
+    except ex.ExactLimitError as exc:
+        return f"too large: {exc}"
+    except SolverError as exc:
+        return f"failed: {exc}"
+    v, lo, hi = ex.float_bounds(x)
+    values = np.where(p1, 1.0, 0.0)
+    lower, upper = values.copy(), values.copy()
+    values[ms], lower[ms], upper[ms] = v, lo, hi
+    policy = np.asarray(choice, dtype=np.int64).copy()
+    policy[ms] = mch[cur]
+    return values, lower, upper, policy
+
+
+def _made_proper(P: sp.csr_array, lens: np.ndarray, cur: np.ndarray, near: np.ndarray,
+                 grp: np.ndarray, k: int) -> np.ndarray:
+    """The policy *cur* (a row per maybe state) with the states that it keeps among the
+    maybe states forever switched to the row closest to probability 1 (*near*): then
+    every state leaves (those kept reach the others or probability 1 along strictly
+    closer rows)."""
+    from scipy.sparse import csgraph
+
+    pc = P[cur]
+    exits = lens[cur] > np.diff(pc.indptr)   # a transition out of the maybe states
+    # the states that reach an exit under cur: search the reversed graph from a source
+    # joined to the exits
+    src = np.repeat(np.arange(k), np.diff(pc.indptr))
+    rows = np.concatenate([pc.indices, np.full(int(exits.sum()), k)])
+    cols = np.concatenate([src, np.flatnonzero(exits)])
+    rev = sp.csr_array((np.ones(len(rows)), (rows, cols)), shape=(k + 1, k + 1))
+    seen = np.zeros(k + 1, dtype=bool)
+    seen[csgraph.breadth_first_order(rev, k, directed=True, return_predecessors=False)] = True
+    stuck = ~seen[:k]
+    if not stuck.any():
+        return cur
+    toward = group_argmin(near, grp, k, near < np.iinfo(np.int32).max)
+    return np.where(stuck, toward, cur)
 
 
 def max_reachability(mdp: MDP, target: np.ndarray, *, policy: bool = True,
@@ -427,7 +547,8 @@ def _iterate(system: _System, cur: np.ndarray, *, minimize: bool, lin: str, fmt:
 def _certify(system: _System, v: np.ndarray, cur: np.ndarray, *, minimize: bool,
              bounds: tuple[float, float] = (0.0, 1.0), scale: float = 1.0,
              terms: np.ndarray | None = None, lu=None, lin: str = "auto",
-             quotient=None) -> tuple[float, np.ndarray, np.ndarray]:
+             quotient=None, constants: tuple[np.ndarray, np.ndarray] | None = None
+             ) -> tuple[float, np.ndarray, np.ndarray]:
     """``(δ, lower, upper)``: bounds around the values *v* of the policy *cur* (a row per
     state) that the fixpoint checks of the module docstring prove, and δ, the largest
     distance from *v* to them in units of *scale* (``inf`` when a side could not be
@@ -452,8 +573,12 @@ def _certify(system: _System, v: np.ndarray, cur: np.ndarray, *, minimize: bool,
     lower bound is a sub-fixpoint of the Bellman operator (sound because every policy
     of the system leaves it with probability 1: for reachability, true of the maybe
     states of the minimum) and the upper bound a pre-fixpoint of *cur*'s.
+
+    With *constants* ``(b_lower, b_upper)`` the lower side is checked with the constants
+    ``b_lower`` and the upper side with ``b_upper`` instead of ``system.b`` (a group of
+    states whose transitions out lead to states with bounds, not values).
     """
-    b, P = system.b, system.P
+    P = system.P
     floor, ceiling = bounds
     k = len(v)
     if k == 0:
@@ -461,15 +586,22 @@ def _certify(system: _System, v: np.ndarray, cur: np.ndarray, *, minimize: bool,
     v = np.clip(v, floor, ceiling)
     terms = (np.diff(P.indptr) + 1) if terms is None else np.asarray(terms)
     rel, tiny = _margins(terms)
+    b_lo, b_hi = (system.b, system.b) if constants is None else constants
     pc = P[cur]
-    own = (b[cur], pc, np.arange(k), rel[cur], tiny[cur])
-    e = _direction(pc, _residual(*own, v), lu, lin)
+    ar = np.arange(k)
+    own_lo = (b_lo[cur], pc, ar, rel[cur], tiny[cur])
+    own_hi = (b_hi[cur], pc, ar, rel[cur], tiny[cur])
+    rho = _residual(*own_lo, v)
+    if constants is not None:
+        rho = np.maximum(rho, _residual(*own_hi, v))
+    e = _direction(pc, rho, lu, lin)
+    sys_lo, sys_hi = system._replace(b=b_lo), system._replace(b=b_hi)
     if minimize:
-        hi = _policy_side(own, v, e, lu, lin, upper=True, bounds=bounds)
-        lo = _bellman(system, rel, tiny, v, e, cur, upper=False, bounds=bounds, lin=lin)
+        hi = _policy_side(own_hi, v, e, lu, lin, upper=True, bounds=bounds)
+        lo = _bellman(sys_lo, rel, tiny, v, e, cur, upper=False, bounds=bounds, lin=lin)
     else:
-        lo = _policy_side(own, v, e, lu, lin, upper=False, bounds=bounds)
-        hi = _bellman(system, rel, tiny, v, e, cur, upper=True, bounds=bounds,
+        lo = _policy_side(own_lo, v, e, lu, lin, upper=False, bounds=bounds)
+        hi = _bellman(sys_hi, rel, tiny, v, e, cur, upper=True, bounds=bounds,
                       quotient=quotient, lin=lin)
     failed = lo is None or hi is None
     lo = np.full(k, floor) if lo is None else np.minimum(lo, v)
@@ -721,7 +853,9 @@ def _raised(b, P, grp, rel, tiny, v, e, col, rows_q, active, *, upper: bool,
     r_row[idx] = r
     n_q = len(rows_q)
     rows_q = np.asarray(rows_q).copy()
-    seg_of = np.repeat(np.arange(len(seg)), np.diff(np.append(seg, len(idx))))
+    seg_len = np.diff(np.append(seg, len(idx)))
+    seg_of = np.repeat(np.arange(len(seg)), seg_len)
+    best_of = SegmentReduce(seg_len)
     pos_of = np.full(len(b), -1, dtype=np.int64)   # each row's place in idx
     pos_of[idx] = np.arange(len(idx))
     e = e.copy()
@@ -730,7 +864,7 @@ def _raised(b, P, grp, rel, tiny, v, e, col, rows_q, active, *, upper: bool,
             # a step of policy iteration: each quotient state's row of the largest
             # r_c + P_c e, where it beats its current row's
             q = r + sign * (pt @ e[col])
-            top = np.maximum.reduceat(q, seg)
+            top = best_of(q)
             at_top = np.flatnonzero(q == top[seg_of])
             first = at_top[np.searchsorted(at_top, seg)]
             mine = q[pos_of[rows_q[at]]]
@@ -743,7 +877,7 @@ def _raised(b, P, grp, rel, tiny, v, e, col, rows_q, active, *, upper: bool,
                 return None
             e = np.maximum(e, found)
         for _ in range(W_SWEEPS):
-            top = np.maximum.reduceat(r + sign * (pt @ e[col]), seg)
+            top = best_of(r + sign * (pt @ e[col]))
             e[at] = np.maximum(e[at], top)
         x, _failing = _weighted(b, P, grp, rel, tiny, v, e[col], upper=upper, bounds=bounds,
                                 active=active, cap=DELTA_CAP)
@@ -1104,17 +1238,27 @@ def _components(mdp: MDP, states: np.ndarray, X: np.ndarray, policy: np.ndarray,
     best_of = SegmentReduce(n_ch, minimize=minimize)
     c_lo, c_hi = np.ascontiguousarray(c_out[:, 1]), np.ascontiguousarray(c_out[:, 2])
     starts, grp = _groups(n_ch)
-    # every row's value is a sum over the choice's transitions: its rounding margins
+    # every row's value is a sum over the choice's transitions: its rounding margins, and
+    # per state the largest of its rows' (applied after the best row is taken: the bound
+    # of the best row's value is within them)
     rel, tiny = _margins(t_len)
+    down_f, up_f = 1.0 - np.maximum.reduceat(rel, starts), 1.0 + np.maximum.reduceat(rel, starts)
+    tiny_s = np.maximum.reduceat(tiny, starts)
 
     def lower(x):
         """One step of the lower iterate, rounded down: below the exact step, so by
         induction below the least fixpoint (the values)."""
-        return best_of(_round_down(m_in @ x + c_lo, rel, tiny))
+        y = best_of(m_in @ x + c_lo)
+        y *= down_f
+        y -= tiny_s
+        return np.maximum(y, 0.0, out=y)
 
     def upper(x):
         """One step of the upper iterate, rounded up (and at most 1)."""
-        return np.minimum(best_of(_round_up(m_in @ x + c_hi, rel, tiny)), 1.0)
+        y = best_of(m_in @ x + c_hi)
+        y *= up_f
+        y += tiny_s
+        return np.minimum(y, 1.0, out=y)
 
     def finish(lo, hi, step):
         x = np.clip(lo, 0.0, 1.0)
@@ -1127,54 +1271,47 @@ def _components(mdp: MDP, states: np.ndarray, X: np.ndarray, policy: np.ndarray,
 
     def too_slow(step, now, seen, stop):
         """Would the geometric rate of the last 100 steps miss *stop* within the budget?
-        (Counted once the quantity has started to fall below 1/2, or when it has not
-        fallen at all in 100 steps: an end component keeps the upper iterate up.)"""
+        (Counted once the quantity has started to fall below 1/2, or when it has fallen
+        by less than a millionth in 100 steps: an end component keeps the upper iterate
+        up.)"""
         seen[step] = now
         before = seen.get(step - 100, 1.0)
         if step < 200 or before <= 0.0:
             return False
-        if now >= before:
+        if now >= before * (1.0 - 1e-6):
             return True
         if before > 0.5:
             return False
         rate = (now / before) ** 0.01
         return step + np.log(stop / now) / np.log(rate) > budget
 
-    # the lower iterate from 0 until it stops moving, then a guess just above it,
-    # iterated until a step of the upper iterate does not raise it anywhere: then it is a
-    # pre-fixpoint, an upper bound (optimistic value iteration; tried again once the lower
-    # iterate has stopped entirely); else the upper iterate from 1
+    # the lower iterate from 0 until it stops moving; then an upper bound by the
+    # certificate of "policy" along the greedy policy (:func:`_component_upper`: a
+    # pre-fixpoint just above the lower iterate, as optimistic value iteration guesses,
+    # but shaped to fall where it must); else the upper iterate from 1 (interval
+    # iteration), and "policy" on the group when that is slow
     lo = np.zeros(k)
     seen: dict[int, float] = {}
     step = 0
-    stall = STALL
     hopeless = False
     while step < budget:
         step += 1
         new = lower(lo)
         if step % 10 == 0:
-            moved = float((new - lo).max())
-            if moved <= stall:
+            # (relative to the group's largest value: far from the target all are tiny)
+            moved = float((new - lo).max()) / max(float(new.max()), 1e-300)
+            if moved <= STALL:
                 lo = new
-                guess = np.minimum(1.0, lo * (1.0 + GUESS) + GUESS * 1e-4)
-                for _ in range(min(max(VERIFY_STEPS, step // 2), budget - step)):
-                    step += 1
-                    nxt = upper(guess)
-                    lo = lower(lo)
-                    if np.all(nxt <= guess):
-                        return finish(lo, nxt, step)
-                    if not np.any(nxt < guess):   # raised everywhere it moved: too low
-                        break
-                    guess = nxt
-                if stall == 0.0:
-                    break
-                stall = 0.0
-                continue
+                break
             if too_slow(step, max(moved, 1e-300), seen, STALL):
                 lo = new
                 hopeless = True   # (the upper iterate would not do better)
                 break
         lo = new
+    if not hopeless:
+        hi = _component_upper(_System(c_hi, m_in, grp, starts), lo, t_len, minimize)
+        if hi is not None:
+            return finish(lo, hi, step)
     # every upper iterate from 1 is an upper bound (the values are at most 1)
     hi = np.ones(k)
     seen = {}
@@ -1190,13 +1327,36 @@ def _components(mdp: MDP, states: np.ndarray, X: np.ndarray, policy: np.ndarray,
         if too_slow(step, gap, seen, GAP):
             break
     return step, _policy_iteration(mdp, states, ch, n_ch, t_len, succ, prob, loc, X, policy,
-                                   minimize)
+                                   minimize, _System(c_out[:, 0].copy(), m_in, grp, starts),
+                                   (c_lo, c_hi))
+
+
+def _component_upper(system: _System, v: np.ndarray, terms: np.ndarray, minimize: bool
+                     ) -> np.ndarray | None:
+    """An upper bound on a group's values from its lower iterate *v*, by the certificate
+    of ``"policy"`` (:func:`_certify`'s upper side) for the greedy policy at *v* in the
+    group's *system* (its constants from the upper bounds outside): a pre-fixpoint of
+    that policy's operator for the minimum, of the Bellman operator for the maximum
+    (without the end components' quotient: a group that needs it goes on to the other
+    methods); None when it does not pass."""
+    b, P, grp, starts = system
+    rel, tiny = _margins(terms)
+    cur = _group_best(b + P @ v, starts, grp, minimize)[1]
+    pc = P[cur]
+    own = (b[cur], pc, np.arange(len(v)), rel[cur], tiny[cur])
+    lin = linalg.choose_method(pc)
+    e = _direction(pc, _residual(*own, v), lin=lin)
+    if minimize:
+        return _policy_side(own, v, e, None, lin, upper=True, bounds=(0.0, 1.0))
+    return _bellman(system, rel, tiny, v, e, cur, upper=True, bounds=(0.0, 1.0), lin=lin)
 
 
 def _policy_iteration(mdp, states, ch, n_ch, t_len, succ, prob, loc, X, policy,
-                      minimize) -> int:
+                      minimize, system: _System, constants: tuple[np.ndarray, np.ndarray]
+                      ) -> int:
     """The group by ``"policy"`` on its sub-model, the transitions out of it to gadgets of
-    the known values."""
+    the values outside; then its bounds certified on the group's *system* with the
+    constants from the bounds outside (*constants*: lower, upper), by :func:`_certify`."""
     k = len(states)
     outside = loc[succ] < 0
     out_states = np.unique(succ[outside])
@@ -1233,19 +1393,30 @@ def _policy_iteration(mdp, states, ch, n_ch, t_len, succ, prob, loc, X, policy,
     one[k:k + len(out_states)] = xv == 1.0
     p0 = prob0e(sub, tgt) if minimize else ~can_reach(sub, tgt)
     if p0[:k].any():
-        r = reachability(sub, tgt, minimize=minimize, method="policy")
+        r = reachability(sub, tgt, minimize=minimize, method="policy", exact=False)
         values, lower, upper, choice, iterations = (r.values, r.lower, r.upper, r.policy,
                                                     r.iterations)
     else:
         values, lower, upper, choice, iterations = _policy_method(
             sub, tgt, p0, tgt | one, minimize=minimize, want_policy=False)
-    # the values are monotone and 1-Lipschitz in the outside values (the rows sum to at
-    # most 1): widen by their largest distance to the bounds (each difference rounded out)
-    up, down = np.inf, -np.inf
-    below = float(np.nextafter(xv - X[out_states, 1], up).max()) if len(xv) else 0.0
-    above = float(np.nextafter(X[out_states, 2] - xv, up).max()) if len(xv) else 0.0
-    X[states, 0] = np.asarray(values[:k])
-    X[states, 1] = np.clip(np.nextafter(np.asarray(lower[:k]) - max(below, 0.0), down), 0.0, 1.0)
-    X[states, 2] = np.clip(np.nextafter(np.asarray(upper[:k]) + max(above, 0.0), up), 0.0, 1.0)
-    policy[states] = ch[np.asarray(choice[:k])]   # sub-model choice j is ch[j]
+    del lower, upper
+    v = np.clip(np.asarray(values[:k]), 0.0, 1.0)
+    cur = np.asarray(choice[:k]).astype(np.int64)   # sub-model choice j is ch[j]
+    quotient = None if minimize else (lambda: _group_ecs(mdp, states, ch))
+    _delta, lo, hi = _certify(system, v, cur, minimize=minimize, terms=t_len,
+                              lin=linalg.choose_method(system.P[cur]), quotient=quotient,
+                              constants=constants)
+    X[states, 0], X[states, 1], X[states, 2] = v, lo, hi
+    policy[states] = ch[cur]
     return int(iterations)
+
+
+def _group_ecs(mdp: MDP, states: np.ndarray, ch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(mec, internal)`` of the maximal end components among the group *states* (its
+    choices *ch*), as :func:`_maybe_ecs`."""
+    from checker.graph import mec_decomposition
+
+    mask = np.zeros(mdp.n_states, dtype=bool)
+    mask[states] = True
+    d = mec_decomposition(mdp, restrict=mask)
+    return np.asarray(d.mec_of_state)[states].astype(np.int64), np.asarray(d.choices)[ch]
