@@ -133,15 +133,17 @@ def _scaled_row(entries: dict[int, Fraction], rhs: Fraction) -> tuple[dict[int, 
     return row, c
 
 
-def _system_rows(matrix, rows: np.ndarray, b: Sequence) -> list[tuple[dict[int, int], int]]:
-    """The integer rows of ``(I - P) x = b`` for the rows *rows* of *matrix* (one per
-    unknown, in order), entries summed exactly where a column repeats."""
+def _system_rows(matrix, rows: np.ndarray, b: Sequence, diag: Sequence | None = None
+                 ) -> list[tuple[dict[int, int], int]]:
+    """The integer rows of ``(D - P) x = b`` for the rows *rows* of *matrix* (one per
+    unknown, in order; ``D`` the diagonal of *diag* per row of *matrix*, 1 without it),
+    entries summed exactly where a column repeats."""
     ip = matrix.indptr
     idx = matrix.indices.tolist()
     data = matrix.data.tolist()
     out = []
     for i, r in enumerate(np.asarray(rows).tolist()):
-        acc: dict[int, Fraction] = {i: Fraction(1)}
+        acc: dict[int, Fraction] = {i: Fraction(1) if diag is None else _exact(diag[r])}
         for t in range(int(ip[r]), int(ip[r + 1])):
             j = idx[t]
             acc[j] = acc.get(j, Fraction(0)) - Fraction(data[t])
@@ -250,8 +252,9 @@ def _eliminate(rows: list[tuple[dict[int, int], int]], limits: ExactLimits,
 
 
 def solve_exact(matrix: sp.sparray | sp.spmatrix, b: Sequence, *,
-                limits: ExactLimits = DEFAULT_LIMITS) -> list[Fraction]:
-    """The exact solution of ``(I - matrix) x = b``.
+                limits: ExactLimits = DEFAULT_LIMITS, diag: Sequence | None = None
+                ) -> list[Fraction]:
+    """The exact solution of ``(I - matrix) x = b`` (``(D - matrix) x = b`` with *diag*).
 
     Parameters
     ----------
@@ -259,6 +262,9 @@ def solve_exact(matrix: sp.sparray | sp.spmatrix, b: Sequence, *,
         (entries of a repeated column are summed exactly)
     b : k constants: floats (taken exactly) or :class:`~fractions.Fraction`
     limits : :class:`ExactLimits`
+    diag : k rationals (or floats) ``D``, optional: each row's exact probability sum, so
+        that a model whose rows sum to ``D_i`` is solved with its rows normalised
+        (``x_i = (b_i + P_i x) / D_i``)
 
     Returns
     -------
@@ -285,7 +291,7 @@ def solve_exact(matrix: sp.sparray | sp.spmatrix, b: Sequence, *,
                          f"and {len(b)}")
     _check_size(k, m.nnz, limits)
     budget = _Budget(limits)
-    return _eliminate(_system_rows(m, np.arange(k), b), limits, budget)
+    return _eliminate(_system_rows(m, np.arange(k), b, diag), limits, budget)
 
 
 def _check_size(k: int, nnz: int, limits: ExactLimits) -> None:
@@ -300,9 +306,11 @@ def _check_size(k: int, nnz: int, limits: ExactLimits) -> None:
 def policy_iteration_exact(matrix: sp.sparray | sp.spmatrix, b: Sequence, starts: np.ndarray,
                            cur: np.ndarray, *, minimize: bool,
                            limits: ExactLimits = DEFAULT_LIMITS,
-                           max_iterations: int = 10_000
+                           max_iterations: int = 10_000, diag: Sequence | None = None
                            ) -> tuple[list[Fraction], np.ndarray, int]:
-    """``x = opt_c (b_c + P_c x)`` exactly, by policy iteration from the policy *cur*.
+    """``x = opt_c (b_c + P_c x)`` exactly (``opt_c (b_c + P_c x) / D_c`` with *diag*, a
+    rational per row: the rows normalised by their exact probability sums), by policy
+    iteration from the policy *cur*.
 
     Parameters
     ----------
@@ -316,6 +324,7 @@ def policy_iteration_exact(matrix: sp.sparray | sp.spmatrix, b: Sequence, starts
         minimum is positive; for expected rewards, the caller's condition)
     minimize : the minimum instead of the maximum
     limits : :class:`ExactLimits` (one budget for all evaluations)
+    diag : a rational (or float) per row, optional (:func:`solve_exact`)
 
     Returns
     -------
@@ -346,8 +355,9 @@ def policy_iteration_exact(matrix: sp.sparray | sp.spmatrix, b: Sequence, starts
     consts = [int(f * den) for f in bx]
     cur = np.asarray(cur, dtype=np.int64).copy()
     owner = np.repeat(np.arange(k), ends - starts).tolist()
+    dx = None if diag is None else [_exact(d) for d in diag]
     for iterations in range(1, max_iterations + 1):
-        x = _eliminate(_system_rows(m, cur, bx), limits, budget)
+        x = _eliminate(_system_rows(m, cur, bx, dx), limits, budget)
         # the values over their common denominator D: X_j = x_j * D
         d = math.lcm(*(f.denominator for f in x)) if k else 1
         X = [f.numerator * (d // f.denominator) for f in x]
@@ -359,7 +369,7 @@ def policy_iteration_exact(matrix: sp.sparray | sp.spmatrix, b: Sequence, starts
             acc = consts[r] * d
             for t in range(ip[r], ip[r + 1]):
                 acc += nums[t] * X[idx[t]]
-            q.append(acc)
+            q.append(acc if dx is None else Fraction(acc) / dx[r])
         best = [q[int(c)] for c in cur]
         choice = cur.copy()
         for r in range(n_rows):

@@ -128,6 +128,13 @@ class MaxProbResult:
         Whether the policy achieves Pmax (always, except possibly with generalized pairs).
     iterations : int
         Policy-iteration steps.
+    method : str
+        The reachability engine's method (:class:`checker.reach.ReachResult`:
+        ``"policy"``, ``"topological"``, ``"interval"``, or ``"exact"`` when the exact
+        solve gave the answer).
+    exact : str
+        What became of the exact solve (``ReachResult.exact``: ``""`` not needed,
+        ``"solved"``, ``"too large: ..."``).
     """
 
     pmax: float
@@ -144,6 +151,8 @@ class MaxProbResult:
     pair_of_state: np.ndarray
     policy_optimal: bool
     iterations: int
+    method: str = ""
+    exact: str = ""
 
 
 def _ec_policy(product: Product, acc: AcceptingECs) -> np.ndarray:
@@ -237,7 +246,8 @@ def max_probability(product: Product, *, accepting: AcceptingECs | None = None,
             upper=float(reach.upper[s0]), accepting=acc.states, policy=None,
             expected_steps=math.nan, probability_one=bool(reach.prob1[s0]),
             probability_zero=bool(reach.prob0[s0]), prob0=reach.prob0, prob1=reach.prob1,
-            pair_of_state=acc.pair_of_state, policy_optimal=False, iterations=reach.iterations)
+            pair_of_state=acc.pair_of_state, policy_optimal=False, iterations=reach.iterations,
+            method=reach.method, exact=reach.exact)
     policy = reach.policy.copy()
     ec = _ec_policy(product, acc)
     sel = acc.states & (ec >= 0)
@@ -268,6 +278,8 @@ def max_probability(product: Product, *, accepting: AcceptingECs | None = None,
         pair_of_state=acc.pair_of_state,
         policy_optimal=policy_optimal,
         iterations=reach.iterations,
+        method=reach.method,
+        exact=reach.exact,
     )
 
 

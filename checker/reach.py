@@ -270,14 +270,18 @@ def reachability(mdp: MDP, target: np.ndarray, *, minimize: bool = False,
         if method == "auto" and not minimize and _few_large(
                 np.bincount(comps[1], minlength=comps[0]), int(np.count_nonzero(maybe))):
             method, comps = "whole", None
-    if method == "whole":
-        values, lower, upper, choice, iterations = _whole(mdp, p0, p1)
-        used, sweeps = "policy", 0
-    elif method == "policy":
-        values, lower, upper, choice, iterations = _policy_method(
-            mdp, target, p0, p1, minimize=minimize, want_policy=policy)
-        used, sweeps = "policy", 0
-    else:
+    if method in ("whole", "policy"):
+        try:
+            if method == "whole":
+                values, lower, upper, choice, iterations = _whole(mdp, p0, p1)
+            else:
+                values, lower, upper, choice, iterations = _policy_method(
+                    mdp, target, p0, p1, minimize=minimize, want_policy=policy)
+            used, sweeps = "policy", 0
+        except SolverError as exc:   # a policy's matrix singular in floating point
+            log.info("policy iteration failed (%s); the maybe states by \"interval\"", exc)
+            method = "interval"
+    if method not in ("whole", "policy"):
         # columns: value, lower bound, upper bound
         X = np.repeat(np.where(p1, 1.0, 0.0)[:, None], 3, axis=1)
         choice = mdp.row_starts[:-1].astype(np.int64)  # (a copy)
@@ -363,18 +367,20 @@ def _exact_maybe(mdp: MDP, maybe: np.ndarray, p1: np.ndarray, choice: np.ndarray
                          minlength=len(mch)).astype(np.int64)
     ptr = np.concatenate([[0], np.cumsum(counts)])
     b = ex.row_sums_exact(ptr, mdp.prob[tr][into])
+    # each row normalised by its exact probability sum
+    diag = ex.row_sums_exact(np.concatenate([[0], np.cumsum(lens)]), mdp.prob[tr])
     grp = m_idx[cs[mch]]
     starts = np.searchsorted(grp, np.arange(k))
     try:
         if dtmc:
-            x = ex.solve_exact(P, b, limits=limits)
+            x = ex.solve_exact(P, b, limits=limits, diag=diag)
             cur = np.arange(k)
         else:
             cur = np.searchsorted(mch, choice[ms])
             if not minimize:
                 cur = _made_proper(P, lens, cur, near, grp, k)
             x, cur, _it = ex.policy_iteration_exact(P, b, starts, cur, minimize=minimize,
-                                                    limits=limits)
+                                                    limits=limits, diag=diag)
     except ex.ExactLimitError as exc:
         return f"too large: {exc}"
     except SolverError as exc:
@@ -547,8 +553,8 @@ def _iterate(system: _System, cur: np.ndarray, *, minimize: bool, lin: str, fmt:
 def _certify(system: _System, v: np.ndarray, cur: np.ndarray, *, minimize: bool,
              bounds: tuple[float, float] = (0.0, 1.0), scale: float = 1.0,
              terms: np.ndarray | None = None, lu=None, lin: str = "auto",
-             quotient=None, constants: tuple[np.ndarray, np.ndarray] | None = None
-             ) -> tuple[float, np.ndarray, np.ndarray]:
+             quotient=None, constants: tuple[np.ndarray, np.ndarray] | None = None,
+             sums: np.ndarray | None = None) -> tuple[float, np.ndarray, np.ndarray]:
     """``(δ, lower, upper)``: bounds around the values *v* of the policy *cur* (a row per
     state) that the fixpoint checks of the module docstring prove, and δ, the largest
     distance from *v* to them in units of *scale* (``inf`` when a side could not be
@@ -576,7 +582,9 @@ def _certify(system: _System, v: np.ndarray, cur: np.ndarray, *, minimize: bool,
 
     With *constants* ``(b_lower, b_upper)`` the lower side is checked with the constants
     ``b_lower`` and the upper side with ``b_upper`` instead of ``system.b`` (a group of
-    states whose transitions out lead to states with bounds, not values).
+    states whose transitions out lead to states with bounds, not values). With *sums*
+    (each row's probabilities summed in floating point) the checks hold for the rows
+    divided by their exact sums (:func:`_margins`).
     """
     P = system.P
     floor, ceiling = bounds
@@ -585,7 +593,7 @@ def _certify(system: _System, v: np.ndarray, cur: np.ndarray, *, minimize: bool,
         return 0.0, np.zeros(0), np.zeros(0)
     v = np.clip(v, floor, ceiling)
     terms = (np.diff(P.indptr) + 1) if terms is None else np.asarray(terms)
-    rel, tiny = _margins(terms)
+    rel, tiny = _margins(terms, sums)
     b_lo, b_hi = (system.b, system.b) if constants is None else constants
     pc = P[cur]
     ar = np.arange(k)
@@ -611,7 +619,8 @@ def _certify(system: _System, v: np.ndarray, cur: np.ndarray, *, minimize: bool,
     return float(max(np.max(v - lo), np.max(hi - v))) / scale, lo, hi
 
 
-def _margins(terms: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _margins(terms: np.ndarray, sums: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray]:
     """Per row, the relative and absolute margins ``(rel, tiny)`` that bound the rounding
     of a row's value computed in floating point from *terms* nonnegative products and
     sums (in any order): the exact value lies within ``y rel + tiny`` of the computed
@@ -622,9 +631,19 @@ def _margins(terms: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     ``rel = 4 (k + 2) u`` covers ``γ_k`` and the rounding of applying the margin itself,
     and ``tiny = 4 (k + 2) 2^-1022`` the underflow, also where subnormal results are
     flushed to zero.
+
+    With *sums* (each row's probabilities summed in floating point) the margins also
+    cover dividing the row by its exact probability sum: the model's rows are read as
+    distributions (:mod:`checker.reach`'s docstring), and a row's float probabilities
+    may sum to 1 only within rounding (or within the readers' tolerance of 1e-9);
+    ``rel`` grows by that sum's distance from 1 and its own rounding.
     """
     k = 4.0 * (np.asarray(terms, dtype=np.float64) + 2.0)
-    return k * _UNIT, k * _TINY
+    rel = k * _UNIT
+    if sums is not None:
+        rel = 2.0 * rel + np.abs(np.asarray(sums, dtype=np.float64) - 1.0) * (1.0 + 1e-6) \
+            + 4.0 * _UNIT
+    return rel, k * _TINY
 
 
 def _round_up(y: np.ndarray, rel: np.ndarray, tiny: np.ndarray) -> np.ndarray:
@@ -1041,13 +1060,14 @@ def _policy_method(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.ndarray,
     # each row's value b + P x is a sum over the choice's transitions (those into prob1
     # summed into b)
     terms = (mdp.indptr[mch + 1] - mdp.indptr[mch]).astype(np.int64)
+    sums = _row_sums(mdp)[mch]
     quotient = (None if minimize or mdp.n_choices == mdp.n_states
                 else (lambda: _maybe_ecs(mdp, maybe, m_idx, mch)))
 
     def certify(v2):
         lu = factors.get("lu") if factors.get("policy") is cur2 else None
         return _certify(system, v2, cur2, minimize=minimize, terms=terms, lu=lu, lin=lin,
-                        quotient=quotient)
+                        quotient=quotient, sums=sums)
 
     delta, lo, hi = certify(v2)
     for rtol, how in ((1e-3 * linalg.RESIDUAL_TOL, "iterative"), (linalg.RESIDUAL_TOL, "direct")):
@@ -1064,7 +1084,7 @@ def _policy_method(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.ndarray,
     if math.isinf(delta):
         log.info("could not certify the reachability values tightly; a side of the bounds "
                  "is the trivial one")
-    del system, b_all, p_all, grp, starts, mch, m_idx, terms
+    del system, b_all, p_all, grp, starts, mch, m_idx, terms, sums
     values = np.where(p1, 1.0, 0.0)
     values[ms] = v2
     lower = values.copy()   # (made here: two arrays per state less during the solve)
@@ -1072,6 +1092,12 @@ def _policy_method(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.ndarray,
     lower[ms] = lo
     upper[ms] = hi
     return values, lower, upper, policy, iterations
+
+
+def _row_sums(mdp: MDP) -> np.ndarray:
+    """Each choice's probabilities summed in floating point (every choice has one
+    transition at least)."""
+    return np.add.reduceat(mdp.prob, mdp.indptr[:-1]) if mdp.n_choices else np.zeros(0)
 
 
 def _maybe_ecs(mdp: MDP, maybe: np.ndarray, m_idx: np.ndarray, mch: np.ndarray
@@ -1164,10 +1190,12 @@ def _whole(mdp: MDP, p0: np.ndarray, p1: np.ndarray
 
 def _single_states(mdp: MDP, states: np.ndarray, X: np.ndarray, policy: np.ndarray,
                    minimize: bool) -> None:
-    """Closed form for components of one state: ``max_c (P_c x_out) / (1 - P_c(self))``
-    (``min_c`` when minimising), for the value and both bounds; the bounds rounded
-    outwards (:func:`_margins` for the sums; ``1 - stay`` and the quotient within half a
-    unit in the last place, one float further out)."""
+    """Closed form for components of one state: ``max_c (P_c x_out) / P_c(out)`` (``min_c``
+    when minimising; ``P_c(out)`` the probability of leaving the state, exactly ``1 -
+    P_c(self)`` when the row sums to 1: so the row normalised), for the value and both
+    bounds; the bounds rounded outwards (:func:`_margins` for both sums, the quotient
+    within half a unit in the last place, one float further out). A choice that only
+    loops contributes 0."""
     rs = mdp.row_starts
     n_ch = rs[states + 1] - rs[states]
     ch = concat_ranges(rs[states], n_ch)
@@ -1177,42 +1205,29 @@ def _single_states(mdp: MDP, states: np.ndarray, X: np.ndarray, policy: np.ndarr
     t_choice = np.repeat(np.arange(len(ch)), t_len)
     succ, prob = mdp.succ[tr], mdp.prob[tr]
     self_loop = succ == owner[t_choice]
-    stay = np.bincount(t_choice, weights=np.where(self_loop, prob, 0.0), minlength=len(ch))
-    leave = np.where(stay < 1.0, 1.0 - stay, np.inf)       # a pure self-loop contributes 0
-    # the exact self-loop probability: one entry is exact, a sum of several is rounded
-    n_self = np.bincount(t_choice, weights=self_loop, minlength=len(ch))
-    srel, stiny = _margins(n_self)
-    several = n_self > 1
-    stay_lo = np.where(several, _round_down(stay, srel, stiny), stay)
-    stay_hi = np.where(several, _round_up(stay, srel, stiny), stay)
-    pure = ~several & (stay == 1.0)    # exactly a self-loop: no constraint (contributes 0)
-    leave_lo = np.where(pure, np.inf, _one_minus(stay_hi, up=False))
-    leave_hi = np.where(pure, np.inf, _one_minus(stay_lo, up=True))
-    rel, tiny = _margins(t_len - n_self)
     w = np.where(self_loop, 0.0, prob)
+    leave = np.bincount(t_choice, weights=w, minlength=len(ch))
+    out_terms = t_len - np.bincount(t_choice, weights=self_loop, minlength=len(ch))
+    rel, tiny = _margins(out_terms)
+    loops = leave <= 0.0           # (no transition out: contributes 0)
+    leave_lo = np.where(loops, np.inf, _round_down(leave, rel, tiny))
+    leave_hi = np.where(loops, np.inf, _round_up(leave, rel, tiny))
     starts, grp = _groups(n_ch)
-    for col in range(3):
-        out = np.bincount(t_choice, weights=w * X[succ, col], minlength=len(ch))
-        if col == 0:
-            val = out / leave
-        elif col == 1:
-            val = np.nextafter(_round_down(out, rel, tiny) / leave_hi, -np.inf)
-        else:
-            with np.errstate(divide="ignore"):
-                val = np.where(leave_lo > 0.0, np.nextafter(
-                    _round_up(out, rel, tiny) / np.where(leave_lo > 0.0, leave_lo, 1.0), np.inf),
-                    np.inf)
-        best, first = _group_best(val, starts, grp, minimize)
-        X[states, col] = np.clip(best, 0.0, 1.0)
-        if col == 0:
-            policy[states] = ch[first]
-
-
-def _one_minus(s: np.ndarray, *, up: bool) -> np.ndarray:
-    """``1 - s`` rounded up (*up*) or down: exact for s >= 1/2 (Sterbenz), else within half
-    a unit in the last place, so one float further out."""
-    r = 1.0 - s
-    return np.where(s >= 0.5, r, np.nextafter(r, np.inf if up else -np.inf))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for col in range(3):
+            out = np.bincount(t_choice, weights=w * X[succ, col], minlength=len(ch))
+            if col == 0:
+                val = np.where(loops, 0.0, out / np.where(loops, 1.0, leave))
+            elif col == 1:
+                val = np.nextafter(_round_down(out, rel, tiny) / leave_hi, -np.inf)
+            else:
+                val = np.where(loops, 0.0, np.where(
+                    leave_lo > 0.0, np.nextafter(_round_up(out, rel, tiny) / leave_lo, np.inf),
+                    np.inf))
+            best, first = _group_best(val, starts, grp, minimize)
+            X[states, col] = np.clip(best, 0.0, 1.0)
+            if col == 0:
+                policy[states] = ch[first]
 
 
 def _components(mdp: MDP, states: np.ndarray, X: np.ndarray, policy: np.ndarray,
@@ -1238,10 +1253,11 @@ def _components(mdp: MDP, states: np.ndarray, X: np.ndarray, policy: np.ndarray,
     best_of = SegmentReduce(n_ch, minimize=minimize)
     c_lo, c_hi = np.ascontiguousarray(c_out[:, 1]), np.ascontiguousarray(c_out[:, 2])
     starts, grp = _groups(n_ch)
-    # every row's value is a sum over the choice's transitions: its rounding margins, and
-    # per state the largest of its rows' (applied after the best row is taken: the bound
-    # of the best row's value is within them)
-    rel, tiny = _margins(t_len)
+    # every row's value is a sum over the choice's transitions: its rounding margins (the
+    # row normalised: :func:`_margins`), and per state the largest of its rows' (applied
+    # after the best row is taken: the bound of the best row's value is within them)
+    sums = np.bincount(t_choice, weights=prob, minlength=len(ch))
+    rel, tiny = _margins(t_len, sums)
     down_f, up_f = 1.0 - np.maximum.reduceat(rel, starts), 1.0 + np.maximum.reduceat(rel, starts)
     tiny_s = np.maximum.reduceat(tiny, starts)
 
@@ -1309,7 +1325,7 @@ def _components(mdp: MDP, states: np.ndarray, X: np.ndarray, policy: np.ndarray,
                 break
         lo = new
     if not hopeless:
-        hi = _component_upper(_System(c_hi, m_in, grp, starts), lo, t_len, minimize)
+        hi = _component_upper(_System(c_hi, m_in, grp, starts), lo, t_len, sums, minimize)
         if hi is not None:
             return finish(lo, hi, step)
     # every upper iterate from 1 is an upper bound (the values are at most 1)
@@ -1326,13 +1342,20 @@ def _components(mdp: MDP, states: np.ndarray, X: np.ndarray, policy: np.ndarray,
             return finish(lo, hi, step)
         if too_slow(step, gap, seen, GAP):
             break
-    return step, _policy_iteration(mdp, states, ch, n_ch, t_len, succ, prob, loc, X, policy,
-                                   minimize, _System(c_out[:, 0].copy(), m_in, grp, starts),
-                                   (c_lo, c_hi))
+    try:
+        return step, _policy_iteration(mdp, states, ch, n_ch, t_len, succ, prob, loc, X,
+                                       policy, minimize,
+                                       _System(c_out[:, 0].copy(), m_in, grp, starts),
+                                       (c_lo, c_hi), sums)
+    except SolverError as exc:   # a policy's matrix singular in floating point
+        log.info("policy iteration on a group of %d states failed (%s); its upper bounds "
+                 "are 1", k, exc)
+        finish(lo, np.ones(k), step)
+        return step, 0
 
 
-def _component_upper(system: _System, v: np.ndarray, terms: np.ndarray, minimize: bool
-                     ) -> np.ndarray | None:
+def _component_upper(system: _System, v: np.ndarray, terms: np.ndarray, sums: np.ndarray,
+                     minimize: bool) -> np.ndarray | None:
     """An upper bound on a group's values from its lower iterate *v*, by the certificate
     of ``"policy"`` (:func:`_certify`'s upper side) for the greedy policy at *v* in the
     group's *system* (its constants from the upper bounds outside): a pre-fixpoint of
@@ -1340,7 +1363,7 @@ def _component_upper(system: _System, v: np.ndarray, terms: np.ndarray, minimize
     (without the end components' quotient: a group that needs it goes on to the other
     methods); None when it does not pass."""
     b, P, grp, starts = system
-    rel, tiny = _margins(terms)
+    rel, tiny = _margins(terms, sums)
     cur = _group_best(b + P @ v, starts, grp, minimize)[1]
     pc = P[cur]
     own = (b[cur], pc, np.arange(len(v)), rel[cur], tiny[cur])
@@ -1352,8 +1375,8 @@ def _component_upper(system: _System, v: np.ndarray, terms: np.ndarray, minimize
 
 
 def _policy_iteration(mdp, states, ch, n_ch, t_len, succ, prob, loc, X, policy,
-                      minimize, system: _System, constants: tuple[np.ndarray, np.ndarray]
-                      ) -> int:
+                      minimize, system: _System, constants: tuple[np.ndarray, np.ndarray],
+                      sums: np.ndarray) -> int:
     """The group by ``"policy"`` on its sub-model, the transitions out of it to gadgets of
     the values outside; then its bounds certified on the group's *system* with the
     constants from the bounds outside (*constants*: lower, upper), by :func:`_certify`."""
@@ -1405,7 +1428,7 @@ def _policy_iteration(mdp, states, ch, n_ch, t_len, succ, prob, loc, X, policy,
     quotient = None if minimize else (lambda: _group_ecs(mdp, states, ch))
     _delta, lo, hi = _certify(system, v, cur, minimize=minimize, terms=t_len,
                               lin=linalg.choose_method(system.P[cur]), quotient=quotient,
-                              constants=constants)
+                              constants=constants, sums=sums)
     X[states, 0], X[states, 1], X[states, 2] = v, lo, hi
     policy[states] = ch[cur]
     return int(iterations)

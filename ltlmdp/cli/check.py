@@ -213,6 +213,8 @@ def _outcome(args: argparse.Namespace, console: Console) -> Outcome:
         "product": prod.summary(),
         "accepting_states": int(r.accepting.sum()),
         "policy_iterations": r.iterations,
+        "method": r.method,
+        "exact": r.exact,
         "initial_states": len(model.initial_states),
         "initial_state": int(model.initial),
     }
