@@ -11,7 +11,9 @@ rational), and the answer is a :class:`~fractions.Fraction` per unknown, from wh
 :func:`solve_exact`
     ``(I - P) x = b`` for a square substochastic ``P`` (a policy's matrix among the
     unknowns) whose every state leaves the unknowns with probability 1 (so ``I - P``
-    is nonsingular; a singular system is a :class:`~ltlmdp.errors.SolverError`).
+    is nonsingular; a singular system is a :class:`~ltlmdp.errors.SolverError`);
+    with ``diag`` (each row's exact probability sum ``D``) ``(D - P) x = b``, the rows
+    normalised, as :mod:`checker.reach` reads a model.
 :func:`policy_iteration_exact`
     ``x = opt_c (b_c + P_c x)`` over the rows of each state (the maximum or the
     minimum), by policy iteration in exact arithmetic from a given policy: evaluate

@@ -9,7 +9,7 @@ and Storm's ``SparseMdpPrctlHelper`` do:
    probability exactly 0 and exactly 1 (prob0a / prob1e for the maximum, prob0e /
    prob1a for the minimum, one search for a Markov chain). No float is compared with
    0 or 1: these values are exact, and the bounds of every other ("maybe") state
-   stay strictly inside (0, 1), whatever the rounding.
+   stay inside [0, 1) and (0, 1], whatever the rounding.
 2. **A numeric method on the maybe states**, the *method* parameter:
 
    ``"policy"``
@@ -25,23 +25,24 @@ and Storm's ``SparseMdpPrctlHelper`` do:
    ``"topological"``
        The maybe states split into strongly connected components, solved in
        topological order of the component graph, a whole layer of ready components at
-       a time (Kahn's algorithm, vectorised), with a value and sound lower and upper
+       a time (Kahn's algorithm, vectorised), with a value and proven lower and upper
        bounds per state. A component of one state has the closed form
-       ``opt_c (P_c x_out) / (1 - P_c(self))`` (monotone, so it maps the bounds of the
-       states it leads to onto its own). Larger components of a layer are solved
-       together: value iteration from below (sound at every step) until it stops
-       moving, then a guess just above it that is checked to be a pre-fixpoint of the
-       Bellman operator (an upper bound: "optimistic" value iteration), or else
-       interval iteration (an upper iterate from 1 besides, until both are within
-       :data:`GAP`). When that has not converged within :data:`II_ITERATIONS` steps
-       (slowly mixing components, or end components, which keep the upper iterate up),
-       the component is solved by ``"policy"`` on its sub-model, each transition out
-       of it going to a two-branch gadget with the value already known (its bounds
-       widened by how far the outside bounds are from the outside values: the values
-       are 1-Lipschitz in them).
+       ``opt_c (P_c x_out) / P_c(out)`` (``P_c(out)`` the probability of leaving it;
+       monotone, so it maps the bounds of the states it leads to onto its own, rounded
+       outwards). Larger components of a layer are solved together: value iteration
+       from below, each step rounded down (so every iterate is a lower bound), until it
+       stops moving (:data:`STALL`, relative); then an upper bound by the certificate of
+       step 3 for the greedy policy at the lower iterate (one sparse solve: the
+       "optimistic" guess of optimistic value iteration, but shaped to fall where it
+       must); else interval iteration (an upper iterate from 1, each step rounded up,
+       until both are within :data:`GAP`). When that has not converged within
+       :data:`II_ITERATIONS` steps (slowly mixing components, or end components, which
+       keep the upper iterate up), the component's values and policy come from
+       ``"policy"`` on its sub-model (each transition out of it going to a two-branch
+       gadget with the value already known), and its bounds from step 3 on the
+       component, with the bounds of the states outside as constants.
    ``"interval"``
-       The component solver of ``"topological"`` on all maybe states as one group
-       (value, optimistic and interval iteration, ``"policy"`` when they stall).
+       The component solver of ``"topological"`` on all maybe states as one group.
    ``"auto"`` (default)
        ``"policy"`` for the maximum on an MDP when the optimal *policy* is asked for
        (its last policy, tie-broken, is proper and optimal by construction), else
@@ -50,18 +51,51 @@ and Storm's ``SparseMdpPrctlHelper`` do:
        most of them (:func:`_few_large`): the layers then buy nothing and interval
        iteration rarely converges on such components.
 
-3. **Certified bounds** (``"policy"``, also on the sub-models of ``"topological"``):
-   for the final values ``v`` and policy σ, the smallest δ = 10^e, e in
-   :data:`CERTIFY_EXPONENTS` (-12 to 0), for which ``v - δ`` is a sub-fixpoint and
-   ``v + δ`` a super-fixpoint (clipped to [0, 1]): for the maximum ``v - δ`` of σ's
-   operator (a lower bound on what σ achieves) and ``v + δ`` of the Bellman operator
-   (an upper bound on the maximum, by Knaster-Tarski), for the minimum ``v - δ`` of
-   the Bellman operator and ``v + δ`` of σ's. The checks are made in floating point
-   with a slack of :data:`CHECK_SLACK`. δ = 1 gives the trivial bounds [0, 1] (logged
-   when nothing tighter passes). The bounds of ``"topological"`` and ``"interval"``
-   come from their iterates and closed forms (a lower iterate, an upper guess checked
-   as above); all are sound up to the floating-point rounding of these computations
-   (a few units in the last place, and :data:`CHECK_SLACK` in the checks).
+3. **Proven bounds** (:func:`_certify`; ``"policy"``, and the components of
+   ``"topological"``). The model is taken as read: each choice's float64
+   probabilities are the rationals they are, divided by their exact sum (the readers
+   accept sums within 1e-9 of 1; as a distribution, the choice is what the graph
+   analysis of step 1 assumes). For the final values ``v`` and policy σ the bounds
+   are ``v - δ e`` and ``v + δ e`` (clipped to [0, 1]), where ``e`` solves
+   ``(I - P_σ) e = ρ``, ρ being twice each row's residual and rounding margin: the
+   residual accumulated until the maybe states are left, so that each state's bound
+   is as wide as its own neighbourhood needs (a uniform δ cannot pass a strict check
+   at a state with no direct exit, and an absolute slack ε in the check bounds the
+   values only up to ε times the expected time to leave, which can be 2^100 steps).
+   δ is estimated from the residual, then verified by fixpoint checks:
+
+   - for the maximum, ``v - δ e`` a sub-fixpoint of σ's operator (so below what σ
+     achieves; ``e`` also proves σ proper: ``P_σ e < e`` exactly, impossible on a
+     closed set without exit) and ``v + δ e`` a pre-fixpoint of the Bellman operator
+     (so above its least fixpoint, the maximum, by Knaster-Tarski);
+   - for the minimum, ``v - δ e`` a sub-fixpoint of the Bellman operator (below its
+     unique fixpoint: every policy leaves the maybe states of the minimum) and
+     ``v + δ e`` a pre-fixpoint of σ's.
+
+   Each check allows for its own rounding, one-sidedly and rigorously
+   (:func:`_margins`: a row of k terms computed as ``y`` is exactly within
+   ``4 (k + 2) u y + 4 (k + 2) 2^-1022`` of ``y``, u = 2^-53, the constants ``b``
+   counted among the terms, subnormals and flush-to-zero covered; the division by the
+   row's sum adds its distance from 1): ``up(T_c(x)) <= x_i`` for an upper bound,
+   ``down(T_c(x)) >= x_i`` for a lower one, never an absolute slack. The Bellman side
+   checks every row, so rows tied in value with σ's but slower (symmetric choices)
+   need ``e`` to fall along them too: ``e`` is then raised to the longest accumulated
+   need over all rows (:func:`_raised`: value iteration, then rounds of policy
+   iteration, :data:`W_ROUNDS`), and for the maximum, when the maybe states hold end
+   components, checked on their quotient (each end component one state, its internal
+   choices left out, as interval iteration does: Haddad & Monmege 2014, Baier et al.
+   2017), after which every policy leaves. A side that nothing proves takes the
+   trivial bound (0 or 1): the bounds widen, they never exclude the value.
+
+4. **The exact fallback** (:mod:`checker.exact`, *exact*): when the bounds at an
+   initial state are wider than :data:`EXACT_RTOL` of its value (:data:`EXACT_ATOL`
+   where it is about 0) and the maybe system is within the exact solve's limits, the
+   maybe states are solved in rational arithmetic from the same model as read (a
+   Markov chain by one exact elimination, an MDP by exact policy iteration from the
+   float policy, made proper first for the maximum); the values are then the floats
+   nearest the exact ones and the bounds the floats just around them
+   (``ReachResult.method`` ``"exact"``); when the system is too large,
+   ``ReachResult.exact`` says so and the float bounds stay.
 
 Every question about the probability of reaching a set comes here: ``ltlmdp check
 --ltl`` (:func:`checker.maxprob.max_probability`, on the accepting end components of
@@ -71,10 +105,12 @@ reachability, and LTL path formulas through the product), with the same method c
 The two numeric cores work on a system ``x = opt_c (b_c + P_c x)`` over the maybe
 states (:class:`_System`: the constant vector ``b`` per choice, the choice matrix
 ``P`` among maybe states, the rows of each state): :func:`_iterate` (policy
-iteration) and :func:`_certify` (the bounds; the bound range and the scale of δ are
-parameters). An expected-reward objective is the same system with the rewards in
-``b`` and the bound range ``[0, inf)`` after its own graph precomputation (the states
-that reach T with probability below 1 have an infinite expected reward).
+iteration) and :func:`_certify` (the bounds; the bound range, the unit of the δ it
+reports, each row's count of float terms and its probability sum are parameters). An
+expected-reward objective is the same system with the rewards in ``b`` and the bound
+range ``[0, inf)`` after its own graph precomputation (the states that reach T with
+probability below 1 have an infinite expected reward); its exact fallback is
+:func:`checker.exact.solve_exact` / :func:`checker.exact.policy_iteration_exact`.
 
 No Python loop runs over states: the loops are over policy-iteration steps, component
 layers and iteration steps.
@@ -131,6 +167,7 @@ CERTIFY_TRIES = 5
 W_ROUNDS = 4
 #: value-iteration steps of :func:`_raised` before each check
 W_SWEEPS = 20
+RAISE_LIN = "direct"
 #: the largest δ a side checked on every row may take along its direction (built so that
 #: the policy's rows need about 1/2): rows needing more make the direction fall along
 #: them (:func:`_bellman`)
@@ -163,6 +200,8 @@ STALL = 1e-15
 EXACT_RTOL = 1e-9
 #: ... or than this where the value is about 0
 EXACT_ATOL = 1e-12
+#: rows per block of a certificate's checks (:func:`_weighted`)
+_ROW_BLOCK = 1 << 18
 #: transitions per block of :func:`_maybe_system`
 _BLOCK = 1 << 18
 
@@ -174,7 +213,8 @@ class ReachResult:
     Attributes
     ----------
     values : float per state (exactly 0 on ``prob0``, exactly 1 on ``prob1``)
-    lower, upper : sound bounds per state (strictly inside (0, 1) off prob0 and prob1)
+    lower, upper : proven bounds per state on the model as read (module docstring, step
+        3); off prob0 and prob1 the lower bound is below 1 and the upper above 0
     prob0, prob1 : the graph-decided masks of probability 0 and 1
     policy : one choice per state (global choice row): an optimal one on the maybe
         states; with ``policy=True`` also the choices the values do not need (see
@@ -567,7 +607,9 @@ def _certify(system: _System, v: np.ndarray, cur: np.ndarray, *, minimize: bool,
     expected residual accumulated until leaving the states, ``(I - P_cur) e = ρ`` for
     the policy's rows' residuals and rounding margins ``ρ`` (doubled), so ``δ`` is
     about 1 and each state's bound as tight as its own neighbourhood allows (*lu*, when
-    given, solves with ``I - P_cur``; else the solve is by *lin*).
+    given, solves with ``I - P_cur``: a solver, or a dict holding one under ``"lu"``,
+    emptied once the policy's side is done so that the LU is not alive during the
+    Bellman side's solves; else the solve is by *lin*).
 
     For the maximum the lower bound is a sub-fixpoint of *cur*'s operator (below what
     *cur* achieves: ``e`` also proves *cur* proper, :func:`_proper`) and the upper bound
@@ -602,13 +644,22 @@ def _certify(system: _System, v: np.ndarray, cur: np.ndarray, *, minimize: bool,
     rho = _residual(*own_lo, v)
     if constants is not None:
         rho = np.maximum(rho, _residual(*own_hi, v))
-    e = _direction(pc, rho, lu, lin)
+    holder = lu if isinstance(lu, dict) else None
+    solver = holder.get("lu") if holder is not None else lu
+    e = _direction(pc, rho, solver, lin)
+    del rho
     sys_lo, sys_hi = system._replace(b=b_lo), system._replace(b=b_hi)
+    side = _policy_side(own_hi if minimize else own_lo, v, e, solver, lin, upper=minimize,
+                        bounds=bounds)
+    del own_lo, own_hi, pc
+    solver = None
+    if holder is not None:   # (the LU is not alive during the Bellman side's solves)
+        holder.clear()
     if minimize:
-        hi = _policy_side(own_hi, v, e, lu, lin, upper=True, bounds=bounds)
+        hi = side
         lo = _bellman(sys_lo, rel, tiny, v, e, cur, upper=False, bounds=bounds, lin=lin)
     else:
-        lo = _policy_side(own_lo, v, e, lu, lin, upper=False, bounds=bounds)
+        lo = side
         hi = _bellman(sys_hi, rel, tiny, v, e, cur, upper=True, bounds=bounds,
                       quotient=quotient, lin=lin)
     failed = lo is None or hi is None
@@ -667,11 +718,20 @@ def _residual(b, P, grp, rel, tiny, v) -> np.ndarray:
 def _holds(b, P, grp, rel, tiny, x, *, upper: bool, bounds: tuple[float, float]) -> np.ndarray:
     """Per row c: whether the exact ``b[c] + P[c] x`` is provably at most (*upper*) or at
     least ``x[grp[c]]``; a state at the top (bottom) of *bounds* needs no check."""
-    y = b + P @ x
+    y = P @ x
+    y += b
     xi = x[grp]
-    if upper:
-        return (_round_up(y, rel, tiny) <= xi) | (xi >= bounds[1])
-    return (_round_down(y, rel, tiny) >= xi) | (xi <= bounds[0])
+    m = y * rel
+    m += tiny
+    if upper:    # (_round_up, in place)
+        y += m
+        ok = y <= xi
+        ok |= xi >= bounds[1]
+    else:        # (_round_down)
+        y -= m
+        ok = y >= xi
+        ok |= xi <= bounds[0]
+    return ok
 
 
 def _direction(pc, rho: np.ndarray, lu=None, lin: str = "auto") -> np.ndarray | None:
@@ -727,50 +787,85 @@ def _weighted(b, P, grp, rel, tiny, v, w, *, upper: bool, bounds: tuple[float, f
     *bounds*, found to pass :func:`_holds` on the rows (those of the mask *active*,
     when given); or ``(None, failing)`` with a mask of the rows that failed: those that
     no δ up to *cap* satisfies. δ is estimated from the residual (solving each row's
-    condition for it), then verified, and grown when the check fails."""
+    condition for it), then verified, and grown when the check fails. The rows go in
+    blocks of :data:`_ROW_BLOCK` (temporaries of a block's size). A state whose value is
+    at the top (bottom) of *bounds* keeps it (its rows need no check)."""
     floor, ceiling = bounds
-    if active is not None:
-        idx = np.flatnonzero(active)
-        b, P, grp, rel, tiny = b[idx], P[idx], grp[idx], rel[idx], tiny[idx]
+    blocks = _row_blocks(len(b), active)
+    at_end = (v >= ceiling) if upper else (v <= floor)
+    if at_end.any():
+        w = np.where(at_end, 0.0, w)
 
-    def full(mask: np.ndarray) -> np.ndarray:
-        if active is None:
-            return mask
-        out = np.zeros(len(active), dtype=bool)
-        out[idx[mask]] = True
-        return out
+    def need(sel):
+        pb = P[sel]
+        tv = pb @ v
+        tv += b[sel]
+        pw = pb @ w
+        g = grp[sel]
+        # each row needs c <= δ a: upper, (tv + δ pw)(1 + rel) + tiny <= vi + δ wi;
+        # lower, (tv - δ pw)(1 - rel) - tiny >= vi - δ wi (:func:`_need`)
+        return _need(tv, pw, v[g], w[g], rel[sel], tiny[sel], upper)
 
-    tv = b + P @ v
-    pw = P @ w
-    vi, wi = v[grp], w[grp]
-    # each row needs c <= δ a: upper, (tv + δ pw)(1 + rel) + tiny <= vi + δ wi; lower,
-    # (tv - δ pw)(1 - rel) - tiny >= vi - δ wi (:func:`_need`)
-    a, c = _need(tv, pw, vi, wi, rel, tiny, upper)
-    pos = (a > 0.0) & (c <= cap * a)
-    delta = float(np.max(c[pos] / a[pos], initial=0.0))
-    failing = c > delta * a
-    failing[pos] = False
+    delta = 0.0
+    for sel in blocks:
+        a, c = need(sel)
+        pos = (a > 0.0) & (c <= cap * a) & ~at_end[grp[sel]]
+        delta = max(delta, float(np.max(c[pos] / a[pos], initial=0.0)))
+    # with δ at least that, these states reach the top (bottom) too
+    at_end |= ((v + delta * w >= ceiling) if upper else (v - delta * w <= floor))
+    failing = np.zeros(len(b), dtype=bool)
+    for sel in blocks:
+        a, c = need(sel)
+        failing[sel] = (c > delta * a) & ~((a > 0.0) & (c <= cap * a)) & ~at_end[grp[sel]]
+    del a, c
     if failing.any():
-        return None, full(failing)
+        return None, failing
     delta = delta * (1.0 + 2.0 ** -20) + 1e-300
+    ok = np.ones(len(b), dtype=bool)
     for _ in range(CERTIFY_TRIES):
         x = np.minimum(v + delta * w, ceiling) if upper else np.maximum(v - delta * w, floor)
-        ok = _holds(b, P, grp, rel, tiny, x, upper=upper, bounds=bounds)
+        for sel in blocks:
+            ok[sel] = _holds(b[sel], P[sel], grp[sel], rel[sel], tiny[sel], x, upper=upper,
+                             bounds=bounds)
         if ok.all():
             return x, None
         delta *= 1.5
-    return None, full(~ok)
+    return None, ~ok
+
+
+def _row_blocks(n: int, active: np.ndarray | None) -> list:
+    """The rows (all *n*, or those of the mask *active*) in blocks of about
+    :data:`_ROW_BLOCK`: slices, or index arrays."""
+    if active is None:
+        return [slice(lo, min(lo + _ROW_BLOCK, n)) for lo in range(0, max(n, 1), _ROW_BLOCK)]
+    idx = np.flatnonzero(active)
+    return [idx[lo:lo + _ROW_BLOCK] for lo in range(0, max(len(idx), 1), _ROW_BLOCK)]
 
 
 def _need(tv, pw, vi, wi, rel, tiny, upper: bool) -> tuple[np.ndarray, np.ndarray]:
     """``(a, c)``: per row, ``v + δ w`` (*upper*; ``v - δ w`` else) passes the row's check
-    about when ``c <= δ a``, given the row's value ``tv`` at *v* and ``pw`` at *w*, and its
-    state's ``vi`` and ``wi``; ``c`` also allows for the rounding of ``v -+ δ w`` itself
-    (a unit in the last place of the values)."""
-    room = 2.0 * _UNIT * (vi + tv)
-    if upper:
-        return wi - (1.0 + rel) * pw, (1.0 + rel) * tv + tiny - vi + room
-    return wi - (1.0 - rel) * pw, vi - (1.0 - rel) * tv + tiny + room
+    (:func:`_holds`) when ``c <= δ a``, given the row's value ``tv`` at *v* and ``pw`` at
+    *w*, and its state's ``vi`` and ``wi``: an estimate on the safe side of the check's
+    own rounding (of ``v -+ δ w``, of the row's sum, of the margin), so that a row it
+    passes fails only by a second-order term (δ is then grown)."""
+    # (in place: these arrays have a row each)
+    f = rel * 2.0
+    f += 8.0 * _UNIT          # the rounding of the row beyond its margin
+    a = f * pw
+    c = f * tv
+    del f
+    if upper:   # a = (1 - 2u) wi - (1 + f) pw;  c = (1 + f) tv + tiny - (1 - 2u) vi
+        a += pw
+        np.subtract((1.0 - 2.0 * _UNIT) * wi, a, out=a)
+        c += tv
+        c -= (1.0 - 2.0 * _UNIT) * vi
+    else:       # a = (1 + 2u) wi - (1 - f) pw;  c = (1 + 2u) vi - (1 - f) tv + tiny
+        a -= pw
+        a += (1.0 + 2.0 * _UNIT) * wi
+        c -= tv
+        c += (1.0 + 2.0 * _UNIT) * vi
+    c += tiny
+    return a, c
 
 
 def _bellman(system: _System, rel: np.ndarray, tiny: np.ndarray, v: np.ndarray,
@@ -854,52 +949,85 @@ def _raised(b, P, grp, rel, tiny, v, e, col, rows_q, active, *, upper: bool,
     iteration from the rows *rows_q* (one per quotient state), each a solve and as many
     steps again, up to :data:`W_ROUNDS`; the certificate (:func:`_weighted`) is tried
     after each. None when nothing passes."""
-    idx = np.arange(len(b)) if active is None else np.flatnonzero(active)
-    g = col[grp[idx]]
-    order = np.argsort(g, kind="stable")
-    idx, g = idx[order], g[order]
+    n_q = len(rows_q)
+    if active is None and len(col) == n_q:
+        # every row, each state its own quotient state: the rows as they are (grouped by
+        # state in order), no copy of the matrix
+        idx, g, pt = None, grp, P
+        tv = P @ v
+        tv += b
+        rel_i, tiny_i, v_i = rel, tiny, v[grp]
+    else:
+        idx = np.arange(len(b)) if active is None else np.flatnonzero(active)
+        g = col[grp[idx]]
+        order = np.argsort(g, kind="stable")
+        idx, g = idx[order], g[order]
+        del order
+        pt = P[idx]
+        tv = pt @ v
+        tv += b[idx]
+        rel_i, tiny_i, v_i = rel[idx], tiny[idx], v[grp[idx]]
+    n_r = len(g)
     seg = np.flatnonzero(np.r_[True, g[1:] != g[:-1]])
     at = g[seg]
-    pt = P[idx]
-    tv = b[idx] + pt @ v
-    r_rel = rel[idx]
-    zero = np.zeros(len(idx))
-    need = _need(tv, zero, v[grp[idx]], zero, r_rel, tiny[idx], upper)[1]
+    zero = np.zeros(n_r)
+    need = _need(tv, zero, v_i, zero, rel_i, tiny_i, upper)[1]
+    del tv, zero, v_i
     r = np.where(need > 0.0, 2.0 * need, need)
-    del tv, zero
-    sign = 1.0 + r_rel if upper else 1.0 - r_rel
-    r_row = np.zeros(len(b))
-    r_row[idx] = r
-    n_q = len(rows_q)
+    del need
+    # a state at the top (bottom) of the bounds keeps its value: its rows ask nothing
+    # and the direction is 0 there (:func:`_weighted`)
+    at_end = (v >= bounds[1]) if upper else (v <= bounds[0])
+    ends = at_end[grp] if idx is None else at_end[grp[idx]]
+    r[ends] = 0.0
+    del ends
+    sign = 1.0 + rel_i if upper else 1.0 - rel_i
+    if idx is None:
+        r_row = r
+        pos_of = None
+    else:
+        r_row = np.zeros(len(b))
+        r_row[idx] = r
+        pos_of = np.full(len(b), -1, dtype=np.int64)   # each row's place in idx
+        pos_of[idx] = np.arange(len(idx))
     rows_q = np.asarray(rows_q).copy()
-    seg_len = np.diff(np.append(seg, len(idx)))
-    seg_of = np.repeat(np.arange(len(seg)), seg_len)
+    seg_len = np.diff(np.append(seg, n_r))
     best_of = SegmentReduce(seg_len)
-    pos_of = np.full(len(b), -1, dtype=np.int64)   # each row's place in idx
-    pos_of[idx] = np.arange(len(idx))
     e = e.copy()
+    ends_q = np.unique(col[at_end])
+    e[ends_q] = 0.0
+
+    def step_values(e: np.ndarray) -> np.ndarray:
+        y = pt @ (e if idx is None else e[col])
+        y *= sign
+        y += r
+        return y
+
     for rnd in range(W_ROUNDS + 1):
         if rnd:
             # a step of policy iteration: each quotient state's row of the largest
             # r_c + P_c e, where it beats its current row's
-            q = r + sign * (pt @ e[col])
+            q = step_values(e)
             top = best_of(q)
-            at_top = np.flatnonzero(q == top[seg_of])
+            at_top = np.flatnonzero(q == np.repeat(top, seg_len))
             first = at_top[np.searchsorted(at_top, seg)]
-            mine = q[pos_of[rows_q[at]]]
+            mine = q[rows_q[at] if pos_of is None else pos_of[rows_q[at]]]
             better = top > mine + 1e-9 * np.abs(top)
+            del q, at_top
             if not better.any():
                 break
-            rows_q[at[better]] = idx[first[better]]
-            found = _direction(_quotient_rows(P, rows_q, col, n_q), r_row[rows_q], lin=lin)
+            rows_q[at[better]] = first[better] if idx is None else idx[first[better]]
+            found = _direction(_quotient_rows(P, rows_q, col, n_q), r_row[rows_q], lin=RAISE_LIN)
             if found is None:
                 return None
             e = np.maximum(e, found)
+            e[ends_q] = 0.0
+            del found
         for _ in range(W_SWEEPS):
-            top = best_of(r + sign * (pt @ e[col]))
-            e[at] = np.maximum(e[at], top)
-        x, _failing = _weighted(b, P, grp, rel, tiny, v, e[col], upper=upper, bounds=bounds,
-                                active=active, cap=DELTA_CAP)
+            e[at] = np.maximum(e[at], best_of(step_values(e)))
+            e[ends_q] = 0.0
+        x = _weighted(b, P, grp, rel, tiny, v, e[col], upper=upper, bounds=bounds,
+                      active=active, cap=DELTA_CAP)[0]
         if x is not None:
             return x
     return None
@@ -1060,12 +1188,12 @@ def _policy_method(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.ndarray,
     # each row's value b + P x is a sum over the choice's transitions (those into prob1
     # summed into b)
     terms = (mdp.indptr[mch + 1] - mdp.indptr[mch]).astype(np.int64)
-    sums = _row_sums(mdp)[mch]
+    sums = _row_sums(mdp, mch)
     quotient = (None if minimize or mdp.n_choices == mdp.n_states
                 else (lambda: _maybe_ecs(mdp, maybe, m_idx, mch)))
 
     def certify(v2):
-        lu = factors.get("lu") if factors.get("policy") is cur2 else None
+        lu = factors if factors.get("policy") is cur2 else None
         return _certify(system, v2, cur2, minimize=minimize, terms=terms, lu=lu, lin=lin,
                         quotient=quotient, sums=sums)
 
@@ -1094,10 +1222,24 @@ def _policy_method(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.ndarray,
     return values, lower, upper, policy, iterations
 
 
-def _row_sums(mdp: MDP) -> np.ndarray:
-    """Each choice's probabilities summed in floating point (every choice has one
-    transition at least)."""
-    return np.add.reduceat(mdp.prob, mdp.indptr[:-1]) if mdp.n_choices else np.zeros(0)
+def _row_sums(mdp: MDP, rows: np.ndarray) -> np.ndarray:
+    """The probabilities of each choice of *rows* summed in floating point (every choice
+    has one transition at least), in blocks of about :data:`_BLOCK` transitions (no
+    temporary as long as the model's transitions)."""
+    out = np.empty(len(rows))
+    lens = (mdp.indptr[rows + 1] - mdp.indptr[rows]).astype(np.int64)
+    ends = np.cumsum(lens)
+    cut = np.searchsorted(ends, np.arange(_BLOCK, int(ends[-1]) + _BLOCK, _BLOCK)) if len(
+        rows) else np.zeros(0, dtype=np.int64)
+    lo = 0
+    for hi in np.unique(np.append(np.minimum(cut + 1, len(rows)), len(rows))).tolist():
+        if hi <= lo:
+            continue
+        t = concat_ranges(mdp.indptr[rows[lo:hi]], lens[lo:hi])
+        seg = np.concatenate([[0], np.cumsum(lens[lo:hi])[:-1]])
+        out[lo:hi] = np.add.reduceat(mdp.prob[t], seg)
+        lo = hi
+    return out
 
 
 def _maybe_ecs(mdp: MDP, maybe: np.ndarray, m_idx: np.ndarray, mch: np.ndarray
