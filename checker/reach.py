@@ -167,7 +167,6 @@ CERTIFY_TRIES = 5
 W_ROUNDS = 4
 #: value-iteration steps of :func:`_raised` before each check
 W_SWEEPS = 20
-RAISE_LIN = "direct"
 #: the largest δ a side checked on every row may take along its direction (built so that
 #: the policy's rows need about 1/2): rows needing more make the direction fall along
 #: them (:func:`_bellman`)
@@ -806,17 +805,20 @@ def _weighted(b, P, grp, rel, tiny, v, w, *, upper: bool, bounds: tuple[float, f
         # lower, (tv - δ pw)(1 - rel) - tiny >= vi - δ wi (:func:`_need`)
         return _need(tv, pw, v[g], w[g], rel[sel], tiny[sel], upper)
 
+    def within(a, c):   # rows that a δ of at most cap satisfies, a > 0
+        return (a > 0.0) & ((c <= cap * a) if cap < math.inf else True)
+
     delta = 0.0
     for sel in blocks:
         a, c = need(sel)
-        pos = (a > 0.0) & (c <= cap * a) & ~at_end[grp[sel]]
+        pos = within(a, c) & ~at_end[grp[sel]]
         delta = max(delta, float(np.max(c[pos] / a[pos], initial=0.0)))
     # with δ at least that, these states reach the top (bottom) too
     at_end |= ((v + delta * w >= ceiling) if upper else (v - delta * w <= floor))
     failing = np.zeros(len(b), dtype=bool)
     for sel in blocks:
         a, c = need(sel)
-        failing[sel] = (c > delta * a) & ~((a > 0.0) & (c <= cap * a)) & ~at_end[grp[sel]]
+        failing[sel] = (c > delta * a) & ~within(a, c) & ~at_end[grp[sel]]
     del a, c
     if failing.any():
         return None, failing
@@ -1017,7 +1019,7 @@ def _raised(b, P, grp, rel, tiny, v, e, col, rows_q, active, *, upper: bool,
             if not better.any():
                 break
             rows_q[at[better]] = first[better] if idx is None else idx[first[better]]
-            found = _direction(_quotient_rows(P, rows_q, col, n_q), r_row[rows_q], lin=RAISE_LIN)
+            found = _direction(_quotient_rows(P, rows_q, col, n_q), r_row[rows_q], lin=lin)
             if found is None:
                 return None
             e = np.maximum(e, found)
