@@ -79,7 +79,7 @@ class ExactLimits:
     unknowns: int = 20_000
     fill: int = 1_000_000
     bits: int = 1_000_000
-    work: float = 3e9
+    work: float = 2e9
 
 
 #: the limits :mod:`checker.reach` uses

@@ -1122,10 +1122,12 @@ def _maybe_system(mdp: MDP, maybe: np.ndarray, p1: np.ndarray, mch: np.ndarray,
 
 # --------------------------------------------------------- method "policy"
 def _policy_method(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.ndarray, *,
-                   minimize: bool, want_policy: bool
+                   minimize: bool, want_policy: bool, bounds: bool = True
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
     """``(values, lower, upper, policy, iterations)`` by policy iteration on all maybe
-    states at once, given the graph-decided sets *p0* and *p1*."""
+    states at once, given the graph-decided sets *p0* and *p1*; without *bounds* the
+    certificate is not made (the lower and upper bounds are the values: for a caller
+    that certifies itself)."""
     n = mdp.n_states
     maybe = ~p0 & ~p1
     # (int32 during the solve when the choices fit, int64 in the result; the values are
@@ -1199,7 +1201,7 @@ def _policy_method(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.ndarray,
         return _certify(system, v2, cur2, minimize=minimize, terms=terms, lu=lu, lin=lin,
                         quotient=quotient, sums=sums)
 
-    delta, lo, hi = certify(v2)
+    delta, lo, hi = certify(v2) if bounds else (0.0, v2, v2)
     for rtol, how in ((1e-3 * linalg.RESIDUAL_TOL, "iterative"), (linalg.RESIDUAL_TOL, "direct")):
         if not (delta > 1e-9 and lin == "iterative"):
             break
@@ -1565,7 +1567,7 @@ def _policy_iteration(mdp, states, ch, n_ch, t_len, succ, prob, loc, X, policy,
                                                     r.iterations)
     else:
         values, lower, upper, choice, iterations = _policy_method(
-            sub, tgt, p0, tgt | one, minimize=minimize, want_policy=False)
+            sub, tgt, p0, tgt | one, minimize=minimize, want_policy=False, bounds=False)
     del lower, upper
     v = np.clip(np.asarray(values[:k]), 0.0, 1.0)
     cur = np.asarray(choice[:k]).astype(np.int64)   # sub-model choice j is ch[j]
