@@ -1347,6 +1347,53 @@ def require_lp_agreement(result: DiscountedResult, scale: float, what: str) -> N
             f"{LP_AGREEMENT:g} x {scale:.6g}")
 
 
+def _certified(mdp: MDP, w: np.ndarray, wc: np.ndarray | None, gamma: float, values: np.ndarray,
+               policy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(values, lower, upper)`` of the maximal discounted reward, certified by
+    :func:`checker.reach._certify` on ``x = max_c (b_c + gamma P_c x)`` around *values*
+    and the policy *policy* (a choice per state).
+
+    That certification's checks bound their rounding for nonnegative rows, so the rewards
+    are shifted first: ``b' = b + s`` with ``s`` a power of two at least ``-min b`` (0 for
+    nonnegative rewards), whose optimum is the optimum plus ``s / (1 - gamma)`` under the
+    same policies; the rounding of ``b'`` (at most half a unit in the last place of each
+    entry, which moves the optimum by at most that over ``1 - gamma``) and of removing the
+    shift again widen the bounds. The rows are scaled by a power of two to a largest
+    reward of 1 (exactly); each row's value counts two roundings per transition (``gamma
+    p`` and its product) and the reward's two terms."""
+    from checker.reach import _certify, _row_sums, _System
+
+    cs = mdp.choice_state
+    b = w[cs] if wc is None else w[cs] + wc
+    low = float(np.min(b, initial=0.0))
+    shift = 0.0 if low >= 0.0 else 2.0 ** math.ceil(math.log2(-low))
+    bs = b + shift if shift else b
+    top = float(np.max(bs, initial=0.0))
+    unit = 2.0 ** math.ceil(math.log2(top)) if top > 0 else 1.0
+    one_minus = 1.0 - gamma          # (exact for gamma in [1/2, 1]; rounded otherwise)
+    lift = shift / one_minus if shift else 0.0
+    system = _System(bs / unit, (gamma * mdp.matrix).tocsr(), cs,
+                     mdp.row_starts[:-1].astype(np.int64))
+    terms = 2 * np.diff(system.P.indptr).astype(np.int64) + 2
+    sums = _row_sums(mdp, np.arange(mdp.n_choices))
+    u = (np.asarray(values, dtype=np.float64) + lift) / unit
+    _delta, lo, hi = _certify(system, u, np.asarray(policy), minimize=False,
+                              bounds=(0.0, math.inf), terms=terms, sums=sums)
+    v, lo, hi = u * unit - lift, lo * unit, hi * unit
+    if shift:
+        # b' is within 2^-53 |b'| of b + s (each entry), the optimum within that over
+        # 1 - gamma; the shift's lift rounds within 2^-53 of itself (and 1 - gamma within
+        # 2^-53 when gamma < 1/2), its subtraction within 2^-53 of the result
+        u53 = 2.0 ** -52
+        slack = u53 * top / one_minus + 4 * u53 * lift
+        lo = lo - lift
+        hi = hi - lift
+        slack = slack + u53 * np.maximum(np.abs(lo), np.abs(hi))
+        lo, hi = np.nextafter(lo - slack, -np.inf), np.nextafter(hi + slack, np.inf)
+        v = np.clip(v, lo, hi)
+    return v, lo, hi
+
+
 def discounted_value(mdp: MDP, state_rewards: np.ndarray, action_rewards: np.ndarray | None,
                      gamma: float, *, minimize: bool = False, solver: str = "auto"):
     """The maximal (or minimal) expected discounted reward ``sum_i gamma^i r_i`` at every
@@ -1384,16 +1431,9 @@ def discounted_value(mdp: MDP, state_rewards: np.ndarray, action_rewards: np.nda
         if not r.ok:
             raise SolverError(f"policy iteration on a discounted reward ended with {r.status}")
         how = "pi"
+    v, lo, hi = _certified(mdp, w, wc, float(gamma), np.asarray(r.values), np.asarray(r.policy))
     cs = mdp.choice_state
     b = w[cs] if wc is None else w[cs] + wc
-    top = float(np.max(np.abs(b), initial=0.0))
-    unit = 2.0 ** math.ceil(math.log2(top)) if top > 0 else 1.0
-    system = _System(b / unit, (float(gamma) * mdp.matrix).tocsr(), cs,
-                     mdp.row_starts[:-1].astype(np.int64))
-    v = np.asarray(r.values) / unit
-    delta, lo, hi = _certify(system, v, np.asarray(r.policy), minimize=False,
-                             bounds=(-math.inf, math.inf), scale=1.0 / (1.0 - float(gamma)))
-    v, lo, hi = v * unit, lo * unit, hi * unit
     if sign < 0:
         v, lo, hi = -v, -hi, -lo
     if np.all(sign * b >= 0.0):        # non-negative rewards: non-negative values

@@ -9,7 +9,7 @@ and Storm's ``SparseMdpPrctlHelper`` do:
    probability exactly 0 and exactly 1 (prob0a / prob1e for the maximum, prob0e /
    prob1a for the minimum, one search for a Markov chain). No float is compared with
    0 or 1: these values are exact, and the bounds of every other ("maybe") state
-   stay strictly inside (0, 1), whatever the rounding.
+   stay inside [0, 1) and (0, 1], whatever the rounding.
 2. **A numeric method on the maybe states**, the *method* parameter:
 
    ``"policy"``
@@ -25,23 +25,24 @@ and Storm's ``SparseMdpPrctlHelper`` do:
    ``"topological"``
        The maybe states split into strongly connected components, solved in
        topological order of the component graph, a whole layer of ready components at
-       a time (Kahn's algorithm, vectorised), with a value and sound lower and upper
+       a time (Kahn's algorithm, vectorised), with a value and proven lower and upper
        bounds per state. A component of one state has the closed form
-       ``opt_c (P_c x_out) / (1 - P_c(self))`` (monotone, so it maps the bounds of the
-       states it leads to onto its own). Larger components of a layer are solved
-       together: value iteration from below (sound at every step) until it stops
-       moving, then a guess just above it that is checked to be a pre-fixpoint of the
-       Bellman operator (an upper bound: "optimistic" value iteration), or else
-       interval iteration (an upper iterate from 1 besides, until both are within
-       :data:`GAP`). When that has not converged within :data:`II_ITERATIONS` steps
-       (slowly mixing components, or end components, which keep the upper iterate up),
-       the component is solved by ``"policy"`` on its sub-model, each transition out
-       of it going to a two-branch gadget with the value already known (its bounds
-       widened by how far the outside bounds are from the outside values: the values
-       are 1-Lipschitz in them).
+       ``opt_c (P_c x_out) / P_c(out)`` (``P_c(out)`` the probability of leaving it;
+       monotone, so it maps the bounds of the states it leads to onto its own, rounded
+       outwards). Larger components of a layer are solved together: value iteration
+       from below, each step rounded down (so every iterate is a lower bound), until it
+       stops moving (:data:`STALL`, relative); then an upper bound by the certificate of
+       step 3 for the greedy policy at the lower iterate (one sparse solve: the
+       "optimistic" guess of optimistic value iteration, but shaped to fall where it
+       must); else interval iteration (an upper iterate from 1, each step rounded up,
+       until both are within :data:`GAP`). When that has not converged within
+       :data:`II_ITERATIONS` steps (slowly mixing components, or end components, which
+       keep the upper iterate up), the component's values and policy come from
+       ``"policy"`` on its sub-model (each transition out of it going to a two-branch
+       gadget with the value already known), and its bounds from step 3 on the
+       component, with the bounds of the states outside as constants.
    ``"interval"``
-       The component solver of ``"topological"`` on all maybe states as one group
-       (value, optimistic and interval iteration, ``"policy"`` when they stall).
+       The component solver of ``"topological"`` on all maybe states as one group.
    ``"auto"`` (default)
        ``"policy"`` for the maximum on an MDP when the optimal *policy* is asked for
        (its last policy, tie-broken, is proper and optimal by construction), else
@@ -50,18 +51,51 @@ and Storm's ``SparseMdpPrctlHelper`` do:
        most of them (:func:`_few_large`): the layers then buy nothing and interval
        iteration rarely converges on such components.
 
-3. **Certified bounds** (``"policy"``, also on the sub-models of ``"topological"``):
-   for the final values ``v`` and policy σ, the smallest δ = 10^e, e in
-   :data:`CERTIFY_EXPONENTS` (-12 to 0), for which ``v - δ`` is a sub-fixpoint and
-   ``v + δ`` a super-fixpoint (clipped to [0, 1]): for the maximum ``v - δ`` of σ's
-   operator (a lower bound on what σ achieves) and ``v + δ`` of the Bellman operator
-   (an upper bound on the maximum, by Knaster-Tarski), for the minimum ``v - δ`` of
-   the Bellman operator and ``v + δ`` of σ's. The checks are made in floating point
-   with a slack of :data:`CHECK_SLACK`. δ = 1 gives the trivial bounds [0, 1] (logged
-   when nothing tighter passes). The bounds of ``"topological"`` and ``"interval"``
-   come from their iterates and closed forms (a lower iterate, an upper guess checked
-   as above); all are sound up to the floating-point rounding of these computations
-   (a few units in the last place, and :data:`CHECK_SLACK` in the checks).
+3. **Proven bounds** (:func:`_certify`; ``"policy"``, and the components of
+   ``"topological"``). The model is taken as read: each choice's float64
+   probabilities are the rationals they are, divided by their exact sum (the readers
+   accept sums within 1e-9 of 1; as a distribution, the choice is what the graph
+   analysis of step 1 assumes). For the final values ``v`` and policy σ the bounds
+   are ``v - δ e`` and ``v + δ e`` (clipped to [0, 1]), where ``e`` solves
+   ``(I - P_σ) e = ρ``, ρ being twice each row's residual and rounding margin: the
+   residual accumulated until the maybe states are left, so that each state's bound
+   is as wide as its own neighbourhood needs (a uniform δ cannot pass a strict check
+   at a state with no direct exit, and an absolute slack ε in the check bounds the
+   values only up to ε times the expected time to leave, which can be 2^100 steps).
+   δ is estimated from the residual, then verified by fixpoint checks:
+
+   - for the maximum, ``v - δ e`` a sub-fixpoint of σ's operator (so below what σ
+     achieves; ``e`` also proves σ proper: ``P_σ e < e`` exactly, impossible on a
+     closed set without exit) and ``v + δ e`` a pre-fixpoint of the Bellman operator
+     (so above its least fixpoint, the maximum, by Knaster-Tarski);
+   - for the minimum, ``v - δ e`` a sub-fixpoint of the Bellman operator (below its
+     unique fixpoint: every policy leaves the maybe states of the minimum) and
+     ``v + δ e`` a pre-fixpoint of σ's.
+
+   Each check allows for its own rounding, one-sidedly and rigorously
+   (:func:`_margins`: a row of k terms computed as ``y`` is exactly within
+   ``4 (k + 2) u y + 4 (k + 2) 2^-1022`` of ``y``, u = 2^-53, the constants ``b``
+   counted among the terms, subnormals and flush-to-zero covered; the division by the
+   row's sum adds its distance from 1): ``up(T_c(x)) <= x_i`` for an upper bound,
+   ``down(T_c(x)) >= x_i`` for a lower one, never an absolute slack. The Bellman side
+   checks every row, so rows tied in value with σ's but slower (symmetric choices)
+   need ``e`` to fall along them too: ``e`` is then raised to the longest accumulated
+   need over all rows (:func:`_raised`: value iteration, then rounds of policy
+   iteration, :data:`W_ROUNDS`), and for the maximum, when the maybe states hold end
+   components, checked on their quotient (each end component one state, its internal
+   choices left out, as interval iteration does: Haddad & Monmege 2014, Baier et al.
+   2017), after which every policy leaves. A side that nothing proves takes the
+   trivial bound (0 or 1): the bounds widen, they never exclude the value.
+
+4. **The exact fallback** (:mod:`checker.exact`, *exact*): when the bounds at an
+   initial state are wider than :data:`EXACT_RTOL` of its value (:data:`EXACT_ATOL`
+   where it is about 0) and the maybe system is within the exact solve's limits, the
+   maybe states are solved in rational arithmetic from the same model as read (a
+   Markov chain by one exact elimination, an MDP by exact policy iteration from the
+   float policy, made proper first for the maximum); the values are then the floats
+   nearest the exact ones and the bounds the floats just around them
+   (``ReachResult.method`` ``"exact"``); when the system is too large,
+   ``ReachResult.exact`` says so and the float bounds stay.
 
 Every question about the probability of reaching a set comes here: ``ltlmdp check
 --ltl`` (:func:`checker.maxprob.max_probability`, on the accepting end components of
@@ -71,10 +105,12 @@ reachability, and LTL path formulas through the product), with the same method c
 The two numeric cores work on a system ``x = opt_c (b_c + P_c x)`` over the maybe
 states (:class:`_System`: the constant vector ``b`` per choice, the choice matrix
 ``P`` among maybe states, the rows of each state): :func:`_iterate` (policy
-iteration) and :func:`_certify` (the bounds; the bound range and the scale of δ are
-parameters). An expected-reward objective is the same system with the rewards in
-``b`` and the bound range ``[0, inf)`` after its own graph precomputation (the states
-that reach T with probability below 1 have an infinite expected reward).
+iteration) and :func:`_certify` (the bounds; the bound range, the unit of the δ it
+reports, each row's count of float terms and its probability sum are parameters). An
+expected-reward objective is the same system with the rewards in ``b`` and the bound
+range ``[0, inf)`` after its own graph precomputation (the states that reach T with
+probability below 1 have an infinite expected reward); its exact fallback is
+:func:`checker.exact.solve_exact` / :func:`checker.exact.policy_iteration_exact`.
 
 No Python loop runs over states: the loops are over policy-iteration steps, component
 layers and iteration steps.
@@ -104,24 +140,40 @@ __all__ = [
     "reachability",
     "max_reachability",
     "METHODS",
-    "CHECK_SLACK",
     "OPTIMAL_TOLERANCE",
     "IMPROVEMENT_THRESHOLD",
     "MAX_PI_ITERATIONS",
-    "CERTIFY_EXPONENTS",
+    "CERTIFY_TRIES",
     "GAP",
     "II_ITERATIONS",
+    "EXACT_RTOL",
+    "EXACT_ATOL",
 ]
 
 log = logging.getLogger(__name__)
 
 #: the values of *method*
 METHODS = ("auto", "policy", "topological", "interval")
-#: floating-point slack allowed when checking the fixpoint certificates of the bounds
-CHECK_SLACK = 1e-14
-#: the half-widths δ = 10**e tried by the certification, smallest first (10**0 = 1: the
-#: trivial bounds of a probability)
-CERTIFY_EXPONENTS = range(-12, 1)
+#: the unit roundoff of float64 (round to nearest)
+_UNIT = 2.0 ** -53
+#: the absolute allowance per term for underflow: the smallest normal float (so that
+#: arithmetic flushing subnormals to zero is covered too)
+_TINY = 2.0 ** -1022
+#: verifications of a certificate's δ (estimated from the residual, then 1.5 times larger
+#: each time it fails) before that side of the bounds is given up
+CERTIFY_TRIES = 5
+#: rounds of policy iteration that raise the direction of a side checked on every row
+#: (:func:`_raised`), at most
+W_ROUNDS = 4
+#: value-iteration steps of :func:`_raised` before each check
+W_SWEEPS = 20
+#: the largest δ a side checked on every row may take along its direction (built so that
+#: the policy's rows need about 1/2): rows needing more make the direction fall along
+#: them (:func:`_bellman`)
+DELTA_CAP = 4.0
+#: relative residual of an iterative solve of the expected time to leave (a direction for
+#: the certificate, not a value)
+LEAVE_TIME_RTOL = 1e-6
 #: a choice counts as value-optimal if its value is within this of the state's value
 OPTIMAL_TOLERANCE = 1e-11
 #: policy iteration switches a choice only if it improves by more than this
@@ -139,10 +191,16 @@ BIG_COMPONENT = 10_000
 #: ... and when such components hold this share of the maybe states, the maximum is
 #: solved on all of them at once (:func:`_few_large`)
 WHOLE_SHARE = 0.5
-#: the lower iterate has stopped when no value moves by more than this in a step
+#: the lower iterate has stopped when no value moves by more than this in a step (relative
+#: to the group's largest value)
 STALL = 1e-15
-#: the upper guess above a stopped lower iterate: relative, and 1e-4 of it absolute
-GUESS = 1e-10
+#: the exact solve is tried when the bounds at an initial state are wider than this
+#: share of its value ...
+EXACT_RTOL = 1e-9
+#: ... or than this where the value is about 0
+EXACT_ATOL = 1e-12
+#: rows per block of a certificate's checks (:func:`_weighted`)
+_ROW_BLOCK = 1 << 18
 #: transitions per block of :func:`_maybe_system`
 _BLOCK = 1 << 18
 
@@ -154,7 +212,8 @@ class ReachResult:
     Attributes
     ----------
     values : float per state (exactly 0 on ``prob0``, exactly 1 on ``prob1``)
-    lower, upper : sound bounds per state (strictly inside (0, 1) off prob0 and prob1)
+    lower, upper : proven bounds per state on the model as read (module docstring, step
+        3); off prob0 and prob1 the lower bound is below 1 and the upper above 0
     prob0, prob1 : the graph-decided masks of probability 0 and 1
     policy : one choice per state (global choice row): an optimal one on the maybe
         states; with ``policy=True`` also the choices the values do not need (see
@@ -163,8 +222,11 @@ class ReachResult:
         needed it)
     delta : the largest distance from a value to its bounds
     method : the numeric method used (``"policy"``, ``"topological"`` or ``"interval"``;
-        ``"auto"`` says which it chose)
+        ``"auto"`` says which it chose), or ``"exact"`` when the exact solve gave the
+        values and bounds
     sweeps : value- and interval-iteration steps of the components, summed
+    exact : ``""`` when the float bounds were tight enough, ``"solved"`` when the exact
+        solve was made, else why it was not (``"too large: ..."``, ``"failed: ..."``)
     """
 
     values: np.ndarray
@@ -177,10 +239,12 @@ class ReachResult:
     delta: float
     method: str = "policy"
     sweeps: int = 0
+    exact: str = ""
 
 
 def reachability(mdp: MDP, target: np.ndarray, *, minimize: bool = False,
-                 method: str = "auto", policy: bool = False) -> ReachResult:
+                 method: str = "auto", policy: bool = False, exact: bool = True
+                 ) -> ReachResult:
     """The maximal (or, with *minimize*, minimal) probability of reaching *target* at
     every state, with sound bounds (see the module docstring).
 
@@ -201,6 +265,11 @@ def reachability(mdp: MDP, target: np.ndarray, *, minimize: bool = False,
         Without it the policy is an optimal choice on the maybe states and the first
         choice elsewhere; the values and bounds do not depend on it, except that
         ``"auto"`` picks ``"policy"`` for the maximum with it.
+    exact : bool
+        Solve the maybe states exactly (:mod:`checker.exact`) when the bounds at the
+        initial states are wider than :data:`EXACT_RTOL` of their values
+        (:data:`EXACT_ATOL` about 0) and the system is within the exact solve's limits
+        (default; ``ReachResult.exact`` says what happened).
 
     Returns
     -------
@@ -240,14 +309,18 @@ def reachability(mdp: MDP, target: np.ndarray, *, minimize: bool = False,
         if method == "auto" and not minimize and _few_large(
                 np.bincount(comps[1], minlength=comps[0]), int(np.count_nonzero(maybe))):
             method, comps = "whole", None
-    if method == "whole":
-        values, lower, upper, choice, iterations = _whole(mdp, p0, p1)
-        used, sweeps = "policy", 0
-    elif method == "policy":
-        values, lower, upper, choice, iterations = _policy_method(
-            mdp, target, p0, p1, minimize=minimize, want_policy=policy)
-        used, sweeps = "policy", 0
-    else:
+    if method in ("whole", "policy"):
+        try:
+            if method == "whole":
+                values, lower, upper, choice, iterations = _whole(mdp, p0, p1)
+            else:
+                values, lower, upper, choice, iterations = _policy_method(
+                    mdp, target, p0, p1, minimize=minimize, want_policy=policy)
+            used, sweeps = "policy", 0
+        except SolverError as exc:   # a policy's matrix singular in floating point
+            log.info("policy iteration failed (%s); the maybe states by \"interval\"", exc)
+            method = "interval"
+    if method not in ("whole", "policy"):
         # columns: value, lower bound, upper bound
         X = np.repeat(np.where(p1, 1.0, 0.0)[:, None], 3, axis=1)
         choice = mdp.row_starts[:-1].astype(np.int64)  # (a copy)
@@ -264,6 +337,18 @@ def reachability(mdp: MDP, target: np.ndarray, *, minimize: bool = False,
                 q = (mdp.matrix @ values)[mch]
                 optimal = q >= values[mdp.choice_state[mch]] - OPTIMAL_TOLERANCE
                 choice[ms] = _toward(mdp, p1, ms, mch, optimal, choice[ms])
+    note = ""
+    if exact and maybe.any():
+        asked = np.asarray(mdp.initial_states)
+        asked = asked[maybe[asked]]
+        if _too_wide(values[asked], lower[asked], upper[asked]):
+            got = _exact_maybe(mdp, maybe, p1, choice, minimize=minimize, dtmc=dtmc)
+            if isinstance(got, str):
+                note = got
+                log.info("the bounds are wide and the exact solve was not made: %s", got)
+            else:
+                values, lower, upper, choice = got
+                used, note = "exact", "solved"
     lower = np.minimum(lower, values)
     upper = np.maximum(upper, values)
     # not decided by the graph: never surely 0 or 1 (rounding may have reached them)
@@ -273,7 +358,104 @@ def reachability(mdp: MDP, target: np.ndarray, *, minimize: bool = False,
     choice = choice.astype(np.int64, copy=False)
     for a in (values, lower, upper, choice, p0, p1):
         a.setflags(write=False)
-    return ReachResult(values, lower, upper, p0, p1, choice, iterations, delta, used, sweeps)
+    return ReachResult(values, lower, upper, p0, p1, choice, iterations, delta, used, sweeps,
+                       note)
+
+
+def _too_wide(v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """Whether bounds are wider than :data:`EXACT_RTOL` of the value (or
+    :data:`EXACT_ATOL` where the value is about 0) at some state."""
+    return bool(np.any(hi - lo > np.maximum(EXACT_RTOL * np.abs(v), EXACT_ATOL)))
+
+
+def _exact_maybe(mdp: MDP, maybe: np.ndarray, p1: np.ndarray, choice: np.ndarray, *,
+                 minimize: bool, dtmc: bool
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | str:
+    """The maybe states solved exactly (:mod:`checker.exact`): ``(values, lower, upper,
+    policy)`` over all states, the bounds the floats just around the exact values; or
+    why it was not made (a limit of :data:`checker.exact.DEFAULT_LIMITS`).
+
+    A Markov chain is one exact solve; an MDP exact policy iteration from the float
+    policy *choice* (for the maximum made proper first: the states it keeps among the
+    maybe states forever take the choice closest to the probability-1 states)."""
+    from checker import exact as ex
+
+    limits = ex.DEFAULT_LIMITS
+    ms = np.flatnonzero(maybe)
+    k = len(ms)
+    if k > limits.unknowns:
+        return f"too large: {k:,} unknowns, more than the exact solve's {limits.unknowns:,}"
+    cs = mdp.choice_state
+    m_idx = np.full(mdp.n_states, -1, dtype=np.int64)
+    m_idx[ms] = np.arange(k)
+    mch = np.flatnonzero(maybe[cs])
+    lens = (mdp.indptr[mch + 1] - mdp.indptr[mch]).astype(np.int64)
+    if int(lens.sum()) + k > limits.fill:
+        return (f"too large: {int(lens.sum()):,} transitions, more than the exact solve's "
+                f"{limits.fill:,} entries")
+    dist = None
+    if not minimize and not dtmc:
+        in_maybe = np.zeros(mdp.n_choices, dtype=bool)
+        in_maybe[mch] = True
+        dist = attractor_distance(mdp, p1, choices=in_maybe, restrict=maybe | p1)
+    _b, P, near = _maybe_system(mdp, maybe, p1, mch, m_idx, dist)
+    # the constants exactly: each choice's probabilities of moving into p1, summed exactly
+    tr = concat_ranges(mdp.indptr[mch], lens)
+    into = p1[mdp.succ[tr]]
+    counts = np.bincount(np.repeat(np.arange(len(mch)), lens), weights=into,
+                         minlength=len(mch)).astype(np.int64)
+    ptr = np.concatenate([[0], np.cumsum(counts)])
+    b = ex.row_sums_exact(ptr, mdp.prob[tr][into])
+    # each row normalised by its exact probability sum
+    diag = ex.row_sums_exact(np.concatenate([[0], np.cumsum(lens)]), mdp.prob[tr])
+    grp = m_idx[cs[mch]]
+    starts = np.searchsorted(grp, np.arange(k))
+    try:
+        if dtmc:
+            x = ex.solve_exact(P, b, limits=limits, diag=diag)
+            cur = np.arange(k)
+        else:
+            cur = np.searchsorted(mch, choice[ms])
+            if not minimize:
+                cur = _made_proper(P, lens, cur, near, grp, k)
+            x, cur, _it = ex.policy_iteration_exact(P, b, starts, cur, minimize=minimize,
+                                                    limits=limits, diag=diag)
+    except ex.ExactLimitError as exc:
+        return f"too large: {exc}"
+    except SolverError as exc:
+        return f"failed: {exc}"
+    v, lo, hi = ex.float_bounds(x)
+    values = np.where(p1, 1.0, 0.0)
+    lower, upper = values.copy(), values.copy()
+    values[ms], lower[ms], upper[ms] = v, lo, hi
+    policy = np.asarray(choice, dtype=np.int64).copy()
+    policy[ms] = mch[cur]
+    return values, lower, upper, policy
+
+
+def _made_proper(P: sp.csr_array, lens: np.ndarray, cur: np.ndarray, near: np.ndarray,
+                 grp: np.ndarray, k: int) -> np.ndarray:
+    """The policy *cur* (a row per maybe state) with the states that it keeps among the
+    maybe states forever switched to the row closest to probability 1 (*near*): then
+    every state leaves (those kept reach the others or probability 1 along strictly
+    closer rows)."""
+    from scipy.sparse import csgraph
+
+    pc = P[cur]
+    exits = lens[cur] > np.diff(pc.indptr)   # a transition out of the maybe states
+    # the states that reach an exit under cur: search the reversed graph from a source
+    # joined to the exits
+    src = np.repeat(np.arange(k), np.diff(pc.indptr))
+    rows = np.concatenate([pc.indices, np.full(int(exits.sum()), k)])
+    cols = np.concatenate([src, np.flatnonzero(exits)])
+    rev = sp.csr_array((np.ones(len(rows)), (rows, cols)), shape=(k + 1, k + 1))
+    seen = np.zeros(k + 1, dtype=bool)
+    seen[csgraph.breadth_first_order(rev, k, directed=True, return_predecessors=False)] = True
+    stuck = ~seen[:k]
+    if not stuck.any():
+        return cur
+    toward = group_argmin(near, grp, k, near < np.iinfo(np.int32).max)
+    return np.where(stuck, toward, cur)
 
 
 def max_reachability(mdp: MDP, target: np.ndarray, *, policy: bool = True,
@@ -354,38 +536,51 @@ def _groups(lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _solve(a: sp.csc_array, b: np.ndarray, method: str = "auto",
-           x0: np.ndarray | None = None, rtol: float = linalg.RESIDUAL_TOL) -> np.ndarray:
-    """Policy evaluation: LU or BiCGSTAB by structure (:mod:`ltlmdp.linalg`)."""
+           x0: np.ndarray | None = None, rtol: float = linalg.RESIDUAL_TOL,
+           factors: dict | None = None) -> np.ndarray:
+    """Policy evaluation: LU or BiCGSTAB by structure (:mod:`ltlmdp.linalg`); with
+    *factors*, its LU kept there under ``"lu"`` (None after an iterative answer)."""
     try:
-        x, _used = linalg.solve(a, b, method=method, x0=x0, rtol=rtol)
+        x, _used = linalg.solve(a, b, method=method, x0=x0, rtol=rtol, factors=factors)
     except RuntimeError as exc:  # singular: a policy that is not proper
         raise SolverError(f"policy evaluation failed: {exc}") from None
     return x
 
 
 def _evaluate(system: _System, cur: np.ndarray, lin: str, fmt: str, x0: np.ndarray | None,
-              rtol: float = linalg.RESIDUAL_TOL) -> tuple[np.ndarray, sp.sparray]:
-    """The values of the policy *cur* (a row per state), and its matrix ``I - P_cur``."""
+              rtol: float = linalg.RESIDUAL_TOL, factors: dict | None = None
+              ) -> tuple[np.ndarray, sp.sparray]:
+    """The values of the policy *cur* (a row per state), and its matrix ``I - P_cur``;
+    with *factors* (a dict), the LU of that matrix kept in it under ``"lu"`` and the
+    policy under ``"policy"`` (anything it held before is dropped first)."""
     k = len(system.starts)
+    if factors is not None:
+        factors.clear()   # (the last LU is not alive during this factorization)
     a = (sp.identity(k, format=fmt) - system.P[cur]).asformat(fmt)
-    return _solve(a, system.b[cur], lin, x0, rtol), a
+    x = _solve(a, system.b[cur], lin, x0, rtol, factors)
+    if factors is not None:
+        factors["policy"] = cur
+    return x, a
 
 
 def _iterate(system: _System, cur: np.ndarray, *, minimize: bool, lin: str, fmt: str,
-             relative: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+             relative: bool = False, factors: dict | None = None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """Policy iteration from the proper policy *cur* (a row per state): evaluate, switch
     each state to its best row where that improves by more than
     :data:`IMPROVEMENT_THRESHOLD` (with *relative*, times ``max(1, |value|)``: values
     that are not probabilities, as expected rewards), until nothing does or
     :data:`MAX_PI_ITERATIONS`.
 
-    Returns the last policy, its values, the row values ``q = b + P v`` and the steps.
+    Returns the last policy, its values, the row values ``q = b + P v`` and the steps;
+    with *factors* (a dict), the LU of the last evaluation is left in it
+    (:func:`_evaluate`), for the certificate's solve with the same matrix.
     """
     v = np.zeros(len(system.starts))
     iterations = 0
     while True:
         iterations += 1
-        v, a = _evaluate(system, cur, lin, fmt, v)
+        v, a = _evaluate(system, cur, lin, fmt, v, factors=factors)
         del a   # (not alive during the next factorization)
         q = system.b + system.P @ v
         best, first = _group_best(q, system.starts, system.grp, minimize)
@@ -400,46 +595,467 @@ def _iterate(system: _System, cur: np.ndarray, *, minimize: bool, lin: str, fmt:
 
 def _certify(system: _System, v: np.ndarray, cur: np.ndarray, *, minimize: bool,
              bounds: tuple[float, float] = (0.0, 1.0), scale: float = 1.0,
-             rounding: bool = False) -> tuple[float, np.ndarray, np.ndarray]:
-    """``(δ, lower, upper)``: the smallest δ = scale * 10**e (e in :data:`CERTIFY_EXPONENTS`)
-    for which ``v - δ`` and ``v + δ``, clipped to *bounds*, pass the fixpoint checks of
-    the module docstring for the policy *cur*; ``inf`` and the whole range if none does.
-    *scale* may be a vector (a half-width per state; δ is then that vector). With
-    *rounding* the checks have no slack but a bound on the rounding of each row's
-    ``b + P x`` (a few units in the last place of ``|b| + P |x|``), so that they hold in
-    exact arithmetic (as an expected reward needs: its systems may be so ill-conditioned
-    that a fixed slack, times their condition, is no bound at all)."""
-    b, P, grp = system.b, system.P, system.grp
+             terms: np.ndarray | None = None, lu=None, lin: str = "auto",
+             quotient=None, constants: tuple[np.ndarray, np.ndarray] | None = None,
+             sums: np.ndarray | None = None) -> tuple[float, np.ndarray, np.ndarray]:
+    """``(δ, lower, upper)``: bounds around the values *v* of the policy *cur* (a row per
+    state) that the fixpoint checks of the module docstring prove, and δ, the largest
+    distance from *v* to them in units of *scale* (``inf`` when a side could not be
+    certified and takes the whole range *bounds*).
+
+    Every check allows for its own rounding (:func:`_margins`): *terms* is, per row,
+    how many floating-point products and sums made ``b[c] + P[c] x`` (default: the
+    row's entries of ``P`` plus one; a caller whose ``b`` is itself a sum of several
+    floats counts them). The bounds are ``v -+ δ e`` (:func:`_weighted`) with ``e`` the
+    expected residual accumulated until leaving the states, ``(I - P_cur) e = ρ`` for
+    the policy's rows' residuals and rounding margins ``ρ`` (doubled), so ``δ`` is
+    about 1 and each state's bound as tight as its own neighbourhood allows (*lu*, when
+    given, solves with ``I - P_cur``: a solver, or a dict holding one under ``"lu"``,
+    emptied once the policy's side is done so that the LU is not alive during the
+    Bellman side's solves; else the solve is by *lin*).
+
+    For the maximum the lower bound is a sub-fixpoint of *cur*'s operator (below what
+    *cur* achieves: ``e`` also proves *cur* proper, :func:`_proper`) and the upper bound
+    a pre-fixpoint of the Bellman operator (above its least fixpoint, :func:`_bellman`);
+    *quotient*, when given, is called when that check fails: it returns ``(mec,
+    internal)``, each state's maximal end component (-1: none) and the rows that stay
+    inside theirs, and the upper bound is then checked on the quotient of the end
+    components (constant on each, their internal rows left out). For the minimum the
+    lower bound is a sub-fixpoint of the Bellman operator (sound because every policy
+    of the system leaves it with probability 1: for reachability, true of the maybe
+    states of the minimum) and the upper bound a pre-fixpoint of *cur*'s.
+
+    With *constants* ``(b_lower, b_upper)`` the lower side is checked with the constants
+    ``b_lower`` and the upper side with ``b_upper`` instead of ``system.b`` (a group of
+    states whose transitions out lead to states with bounds, not values). With *sums*
+    (each row's probabilities summed in floating point) the checks hold for the rows
+    divided by their exact sums (:func:`_margins`).
+    """
+    P = system.P
     floor, ceiling = bounds
-    slack = 0.0 if rounding else CHECK_SLACK
-    if rounding:
-        width = int(np.max(np.diff(P.indptr), initial=0)) if len(P.indptr) > 1 else 0
-        rnd = (width + 4) * 2.0 ** -53
-        absb = np.abs(b)
-
-    def row(x: np.ndarray, pol: bool, up: bool) -> np.ndarray:
-        """``b + P x`` (rows of the policy, or all), rounded away from the check."""
-        bb, pp = (b[cur], P[cur]) if pol else (b, P)
-        t = bb + pp @ x
-        if not rounding:
-            return t
-        err = rnd * ((absb[cur] if pol else absb) + pp @ np.abs(x))
-        return t + err if up else t - err
-
-    for exp in CERTIFY_EXPONENTS:
-        delta = scale * 10.0 ** exp
-        lo = np.maximum(v - delta, floor)
-        hi = np.minimum(v + delta, ceiling)
-        if minimize:   # lo below the Bellman minimum, hi above the policy's operator
-            ok = (np.all(row(lo, False, False) >= lo[grp] - slack)
-                  and np.all(row(hi, True, True) <= hi + slack))
-        else:          # lo below the policy's operator, hi above the Bellman maximum
-            ok = (np.all(row(lo, True, False) >= lo - slack)
-                  and np.all(row(hi, False, True) <= hi[grp] + slack))
-        if ok:
-            return delta, lo, hi
     k = len(v)
-    return math.inf, np.full(k, floor), np.full(k, ceiling)
+    if k == 0:
+        return 0.0, np.zeros(0), np.zeros(0)
+    v = np.clip(v, floor, ceiling)
+    terms = (np.diff(P.indptr) + 1) if terms is None else np.asarray(terms)
+    rel, tiny = _margins(terms, sums)
+    b_lo, b_hi = (system.b, system.b) if constants is None else constants
+    pc = P[cur]
+    ar = np.arange(k)
+    own_lo = (b_lo[cur], pc, ar, rel[cur], tiny[cur])
+    own_hi = (b_hi[cur], pc, ar, rel[cur], tiny[cur])
+    rho = _residual(*own_lo, v)
+    if constants is not None:
+        rho = np.maximum(rho, _residual(*own_hi, v))
+    holder = lu if isinstance(lu, dict) else None
+    solver = holder.get("lu") if holder is not None else lu
+    e = _direction(pc, rho, solver, lin)
+    del rho
+    sys_lo, sys_hi = system._replace(b=b_lo), system._replace(b=b_hi)
+    side = _policy_side(own_hi if minimize else own_lo, v, e, solver, lin, upper=minimize,
+                        bounds=bounds)
+    del own_lo, own_hi, pc
+    solver = None
+    if holder is not None:   # (the LU is not alive during the Bellman side's solves)
+        holder.clear()
+    if minimize:
+        hi = side
+        lo = _bellman(sys_lo, rel, tiny, v, e, cur, upper=False, bounds=bounds, lin=lin)
+    else:
+        lo = side
+        hi = _bellman(sys_hi, rel, tiny, v, e, cur, upper=True, bounds=bounds,
+                      quotient=quotient, lin=lin)
+    failed = lo is None or hi is None
+    lo = np.full(k, floor) if lo is None else np.minimum(lo, v)
+    hi = np.full(k, ceiling) if hi is None else np.maximum(hi, v)
+    if failed:
+        return math.inf, lo, hi
+    return float(max(np.max(v - lo), np.max(hi - v))) / scale, lo, hi
+
+
+def _margins(terms: np.ndarray, sums: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, the relative and absolute margins ``(rel, tiny)`` that bound the rounding
+    of a row's value computed in floating point from *terms* nonnegative products and
+    sums (in any order): the exact value lies within ``y rel + tiny`` of the computed
+    ``y`` (:func:`_round_up`, :func:`_round_down`).
+
+    A sum of k products of nonnegative floats has a relative error below
+    ``γ_k = k u / (1 - k u)`` (u = 2^-53) plus an absolute ``k 2^-1075`` for underflow;
+    ``rel = 4 (k + 2) u`` covers ``γ_k`` and the rounding of applying the margin itself,
+    and ``tiny = 4 (k + 2) 2^-1022`` the underflow, also where subnormal results are
+    flushed to zero.
+
+    With *sums* (each row's probabilities summed in floating point) the margins also
+    cover dividing the row by its exact probability sum: the model's rows are read as
+    distributions (:mod:`checker.reach`'s docstring), and a row's float probabilities
+    may sum to 1 only within rounding (or within the readers' tolerance of 1e-9);
+    ``rel`` grows by that sum's distance from 1 and its own rounding.
+    """
+    k = 4.0 * (np.asarray(terms, dtype=np.float64) + 2.0)
+    rel = k * _UNIT
+    if sums is not None:
+        rel = 2.0 * rel + np.abs(np.asarray(sums, dtype=np.float64) - 1.0) * (1.0 + 1e-6) \
+            + 4.0 * _UNIT
+    return rel, k * _TINY
+
+
+def _round_up(y: np.ndarray, rel: np.ndarray, tiny: np.ndarray) -> np.ndarray:
+    """An upper bound on the exact value of rows computed as *y* (:func:`_margins`)."""
+    return y + (y * rel + tiny)
+
+
+def _round_down(y: np.ndarray, rel: np.ndarray, tiny: np.ndarray) -> np.ndarray:
+    """A lower bound on the exact value of rows computed as *y* (:func:`_margins`), at
+    least 0 (the rows are sums of nonnegative terms)."""
+    return np.maximum(y - (y * rel + tiny), 0.0)
+
+
+def _residual(b, P, grp, rel, tiny, v) -> np.ndarray:
+    """Per row, twice what separates its value from its state's and its rounding margin:
+    the amount the certificate's direction must fall by along the row."""
+    q = b + P @ v
+    return 2.0 * (np.abs(q - v[grp]) + (q * rel + tiny))
+
+
+def _holds(b, P, grp, rel, tiny, x, *, upper: bool, bounds: tuple[float, float]) -> np.ndarray:
+    """Per row c: whether the exact ``b[c] + P[c] x`` is provably at most (*upper*) or at
+    least ``x[grp[c]]``; a state at the top (bottom) of *bounds* needs no check."""
+    y = P @ x
+    y += b
+    xi = x[grp]
+    m = y * rel
+    m += tiny
+    if upper:    # (_round_up, in place)
+        y += m
+        ok = y <= xi
+        ok |= xi >= bounds[1]
+    else:        # (_round_down)
+        y -= m
+        ok = y >= xi
+        ok |= xi <= bounds[0]
+    return ok
+
+
+def _direction(pc, rho: np.ndarray, lu=None, lin: str = "auto") -> np.ndarray | None:
+    """``(I - pc)^{-1} rho`` for the policy matrix *pc* (*lu* solves with ``I - pc`` when
+    given), made nonnegative; None when it cannot be had (a singular matrix: a policy
+    that does not leave). Only a direction for the certificates: its accuracy is not
+    relied on (the checks are)."""
+    k = pc.shape[0]
+    try:
+        if lu is not None:
+            e = lu.solve(rho)
+        else:
+            fmt = "csr" if lin == "iterative" else "csc"
+            a = (sp.identity(k, format=fmt) - pc).asformat(fmt)
+            e, _used = linalg.solve(a, rho, method=lin, rtol=LEAVE_TIME_RTOL)
+    except (RuntimeError, ValueError):
+        return None
+    if not np.all(np.isfinite(e)):
+        return None
+    return np.maximum(e, 0.0)
+
+
+def _proper(pc, rel: np.ndarray, tiny: np.ndarray, e: np.ndarray) -> bool:
+    """Whether *e* proves the policy matrix *pc* proper (every state leaves the states
+    with probability 1): exactly ``pc e < e`` at every state, which a closed set
+    without exit cannot satisfy (its stationary distribution π has ``π pc e = π e``)."""
+    return bool(np.all(_round_up(pc @ e, rel, tiny) < e))
+
+
+def _policy_side(own, v, e, lu, lin, *, upper: bool, bounds: tuple[float, float]
+                 ) -> np.ndarray | None:
+    """The side of the bounds checked on the policy's rows *own* (``(b, P, grp, rel,
+    tiny)`` of them): along the direction *e*, else along the expected time to leave
+    (``(I - P) w = 1``); for the lower side the direction must also prove the policy
+    proper (the sub-fixpoint is then below its values)."""
+    for direction in (e, None):
+        if direction is None:
+            direction = _direction(own[1], np.ones(len(v)), lu, lin)
+        if direction is None:
+            continue
+        if not upper and not _proper(own[1], own[3], own[4], direction):
+            continue
+        x = _weighted(*own, v, direction, upper=upper, bounds=bounds)[0]
+        if x is not None:
+            return x
+    return None
+
+
+def _weighted(b, P, grp, rel, tiny, v, w, *, upper: bool, bounds: tuple[float, float],
+              active: np.ndarray | None = None, cap: float = math.inf
+              ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """``(x, None)``: the tightest ``x = v + δ w`` (*upper*; ``v - δ w`` else), clipped to
+    *bounds*, found to pass :func:`_holds` on the rows (those of the mask *active*,
+    when given); or ``(None, failing)`` with a mask of the rows that failed: those that
+    no δ up to *cap* satisfies. δ is estimated from the residual (solving each row's
+    condition for it), then verified, and grown when the check fails. The rows go in
+    blocks of :data:`_ROW_BLOCK` (temporaries of a block's size). A state whose value is
+    at the top (bottom) of *bounds* keeps it (its rows need no check)."""
+    floor, ceiling = bounds
+    blocks = _row_blocks(len(b), active)
+    at_end = (v >= ceiling) if upper else (v <= floor)
+    if at_end.any():
+        w = np.where(at_end, 0.0, w)
+
+    def need(sel):
+        pb = P[sel]
+        tv = pb @ v
+        tv += b[sel]
+        pw = pb @ w
+        g = grp[sel]
+        # each row needs c <= δ a: upper, (tv + δ pw)(1 + rel) + tiny <= vi + δ wi;
+        # lower, (tv - δ pw)(1 - rel) - tiny >= vi - δ wi (:func:`_need`)
+        return _need(tv, pw, v[g], w[g], rel[sel], tiny[sel], upper)
+
+    def within(a, c):   # rows that a δ of at most cap satisfies, a > 0
+        return (a > 0.0) & ((c <= cap * a) if cap < math.inf else True)
+
+    delta = 0.0
+    for sel in blocks:
+        a, c = need(sel)
+        pos = within(a, c) & ~at_end[grp[sel]]
+        delta = max(delta, float(np.max(c[pos] / a[pos], initial=0.0)))
+    # with δ at least that, these states reach the top (bottom) too
+    at_end |= ((v + delta * w >= ceiling) if upper else (v - delta * w <= floor))
+    failing = np.zeros(len(b), dtype=bool)
+    for sel in blocks:
+        a, c = need(sel)
+        failing[sel] = (c > delta * a) & ~within(a, c) & ~at_end[grp[sel]]
+    del a, c
+    if failing.any():
+        return None, failing
+    delta = delta * (1.0 + 2.0 ** -20) + 1e-300
+    ok = np.ones(len(b), dtype=bool)
+    for _ in range(CERTIFY_TRIES):
+        x = np.minimum(v + delta * w, ceiling) if upper else np.maximum(v - delta * w, floor)
+        for sel in blocks:
+            ok[sel] = _holds(b[sel], P[sel], grp[sel], rel[sel], tiny[sel], x, upper=upper,
+                             bounds=bounds)
+        if ok.all():
+            return x, None
+        delta *= 1.5
+    return None, ~ok
+
+
+def _row_blocks(n: int, active: np.ndarray | None) -> list:
+    """The rows (all *n*, or those of the mask *active*) in blocks of about
+    :data:`_ROW_BLOCK`: slices, or index arrays."""
+    if active is None:
+        return [slice(lo, min(lo + _ROW_BLOCK, n)) for lo in range(0, max(n, 1), _ROW_BLOCK)]
+    idx = np.flatnonzero(active)
+    return [idx[lo:lo + _ROW_BLOCK] for lo in range(0, max(len(idx), 1), _ROW_BLOCK)]
+
+
+def _need(tv, pw, vi, wi, rel, tiny, upper: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``(a, c)``: per row, ``v + δ w`` (*upper*; ``v - δ w`` else) passes the row's check
+    (:func:`_holds`) when ``c <= δ a``, given the row's value ``tv`` at *v* and ``pw`` at
+    *w*, and its state's ``vi`` and ``wi``: an estimate on the safe side of the check's
+    own rounding (of ``v -+ δ w``, of the row's sum, of the margin), so that a row it
+    passes fails only by a second-order term (δ is then grown)."""
+    # (in place: these arrays have a row each)
+    f = rel * 2.0
+    f += 8.0 * _UNIT          # the rounding of the row beyond its margin
+    a = f * pw
+    c = f * tv
+    del f
+    if upper:   # a = (1 - 2u) wi - (1 + f) pw;  c = (1 + f) tv + tiny - (1 - 2u) vi
+        a += pw
+        np.subtract((1.0 - 2.0 * _UNIT) * wi, a, out=a)
+        c += tv
+        c -= (1.0 - 2.0 * _UNIT) * vi
+    else:       # a = (1 + 2u) wi - (1 - f) pw;  c = (1 + 2u) vi - (1 - f) tv + tiny
+        a -= pw
+        a += (1.0 + 2.0 * _UNIT) * wi
+        c -= tv
+        c += (1.0 + 2.0 * _UNIT) * vi
+    c += tiny
+    return a, c
+
+
+def _bellman(system: _System, rel: np.ndarray, tiny: np.ndarray, v: np.ndarray,
+             e: np.ndarray | None, cur: np.ndarray, *, upper: bool,
+             bounds: tuple[float, float], quotient=None, lin: str = "auto"
+             ) -> np.ndarray | None:
+    """The side of the bounds checked on every row (the Bellman operator's): ``v -+ δ e``
+    for *cur*'s direction *e*; when that fails, with *e* raised to the longest
+    accumulated need over the rows (rows tied in value with their state's need the
+    direction to fall along them too: :func:`_raised`), and then, for the maximum
+    (*upper*) when *quotient* gives end components, the same on the quotient of the end
+    components. None when nothing passes."""
+    b, P, grp = system.b, system.P, system.grp
+    k = len(v)
+    if e is not None:
+        x = _weighted(b, P, grp, rel, tiny, v, e, upper=upper, bounds=bounds, cap=DELTA_CAP)[0]
+        if x is not None:
+            return x
+    col = np.arange(k)        # each state's state in the quotient
+    n_q = k
+    rows_q = cur              # a row per quotient state
+    active = None             # the rows checked (None: all)
+    v_ex = v                  # the values, constant on each end component
+    e_q = e
+    for attempt in range(2):
+        if attempt:   # the quotient of the end components
+            if not upper or quotient is None:
+                return None
+            mec, internal = quotient()
+            if not np.any(mec >= 0):
+                return None
+            rep = np.arange(k)
+            first = np.full(int(mec.max()) + 1, k)
+            np.minimum.at(first, mec[mec >= 0], np.flatnonzero(mec >= 0))
+            rep = np.where(mec >= 0, first[np.maximum(mec, 0)], rep)
+            kept = np.flatnonzero(rep == np.arange(k))
+            n_q = len(kept)
+            pos = np.full(k, -1, dtype=np.int64)
+            pos[kept] = np.arange(n_q)
+            col = pos[rep]
+            vq = np.full(n_q, -np.inf)
+            np.maximum.at(vq, col, v)
+            v_ex = vq[col]
+            active = ~np.asarray(internal, dtype=bool)
+            # an end component's row: its best row that leaves it
+            rows_q = cur[kept].copy()
+            leaving = np.flatnonzero(active & (mec[grp] >= 0))
+            if np.any(np.bincount(col[grp[leaving]], minlength=n_q)[col[mec >= 0]] == 0):
+                return None   # (an end component without a way out: not a maybe state)
+            q = b[leaving] + P[leaving] @ v_ex
+            best = _first_per_group(leaving, col[grp[leaving]], -q)
+            rows_q[col[grp[best]]] = best
+            del q, leaving, best
+            rho = _residual(b[rows_q], P[rows_q], kept, rel[rows_q], tiny[rows_q], v_ex)
+            e_q = _direction(_quotient_rows(P, rows_q, col, n_q), rho, lin=lin)
+            if e_q is None:
+                return None
+            x = _weighted(b, P, grp, rel, tiny, v_ex, e_q[col], upper=upper, bounds=bounds,
+                          active=active, cap=DELTA_CAP)[0]
+            if x is not None:
+                return x
+        if e_q is None:
+            continue
+        x = _raised(b, P, grp, rel, tiny, v_ex, e_q, col, rows_q, active, upper=upper,
+                    bounds=bounds, lin=lin)
+        if x is not None:
+            return x
+    return None
+
+
+def _raised(b, P, grp, rel, tiny, v, e, col, rows_q, active, *, upper: bool,
+            bounds: tuple[float, float], lin: str) -> np.ndarray | None:
+    """The certificate along the direction *e* (a value per quotient state; *col*: each
+    state's) raised to the longest accumulated need over the rows (of the mask
+    *active*, when given): ``e = max_c (r_c + P_c e)`` with ``r_c`` twice what row c
+    needs (rows tied in value with their state's: the direction must fall along them)
+    or, for a row with room to spare, that room (negative: the direction may rise
+    along it by that much), finite when no end component is among the rows.
+
+    By :data:`W_SWEEPS` steps of value iteration from *e*, then rounds of policy
+    iteration from the rows *rows_q* (one per quotient state), each a solve and as many
+    steps again, up to :data:`W_ROUNDS`; the certificate (:func:`_weighted`) is tried
+    after each. None when nothing passes."""
+    n_q = len(rows_q)
+    if active is None and len(col) == n_q:
+        # every row, each state its own quotient state: the rows as they are (grouped by
+        # state in order), no copy of the matrix
+        idx, g, pt = None, grp, P
+        tv = P @ v
+        tv += b
+        rel_i, tiny_i, v_i = rel, tiny, v[grp]
+    else:
+        idx = np.arange(len(b)) if active is None else np.flatnonzero(active)
+        g = col[grp[idx]]
+        order = np.argsort(g, kind="stable")
+        idx, g = idx[order], g[order]
+        del order
+        pt = P[idx]
+        tv = pt @ v
+        tv += b[idx]
+        rel_i, tiny_i, v_i = rel[idx], tiny[idx], v[grp[idx]]
+    n_r = len(g)
+    seg = np.flatnonzero(np.r_[True, g[1:] != g[:-1]])
+    at = g[seg]
+    zero = np.zeros(n_r)
+    need = _need(tv, zero, v_i, zero, rel_i, tiny_i, upper)[1]
+    del tv, zero, v_i
+    r = np.where(need > 0.0, 2.0 * need, need)
+    del need
+    # a state at the top (bottom) of the bounds keeps its value: its rows ask nothing
+    # and the direction is 0 there (:func:`_weighted`)
+    at_end = (v >= bounds[1]) if upper else (v <= bounds[0])
+    ends = at_end[grp] if idx is None else at_end[grp[idx]]
+    r[ends] = 0.0
+    del ends
+    sign = 1.0 + rel_i if upper else 1.0 - rel_i
+    if idx is None:
+        r_row = r
+        pos_of = None
+    else:
+        r_row = np.zeros(len(b))
+        r_row[idx] = r
+        pos_of = np.full(len(b), -1, dtype=np.int64)   # each row's place in idx
+        pos_of[idx] = np.arange(len(idx))
+    rows_q = np.asarray(rows_q).copy()
+    seg_len = np.diff(np.append(seg, n_r))
+    best_of = SegmentReduce(seg_len)
+    e = e.copy()
+    ends_q = np.unique(col[at_end])
+    e[ends_q] = 0.0
+
+    def step_values(e: np.ndarray) -> np.ndarray:
+        y = pt @ (e if idx is None else e[col])
+        y *= sign
+        y += r
+        return y
+
+    for rnd in range(W_ROUNDS + 1):
+        if rnd:
+            # a step of policy iteration: each quotient state's row of the largest
+            # r_c + P_c e, where it beats its current row's
+            q = step_values(e)
+            top = best_of(q)
+            at_top = np.flatnonzero(q == np.repeat(top, seg_len))
+            first = at_top[np.searchsorted(at_top, seg)]
+            mine = q[rows_q[at] if pos_of is None else pos_of[rows_q[at]]]
+            better = top > mine + 1e-9 * np.abs(top)
+            del q, at_top
+            if not better.any():
+                break
+            rows_q[at[better]] = first[better] if idx is None else idx[first[better]]
+            found = _direction(_quotient_rows(P, rows_q, col, n_q), r_row[rows_q], lin=lin)
+            if found is None:
+                return None
+            e = np.maximum(e, found)
+            e[ends_q] = 0.0
+            del found
+        for _ in range(W_SWEEPS):
+            e[at] = np.maximum(e[at], best_of(step_values(e)))
+            e[ends_q] = 0.0
+        x = _weighted(b, P, grp, rel, tiny, v, e[col], upper=upper, bounds=bounds,
+                      active=active, cap=DELTA_CAP)[0]
+        if x is not None:
+            return x
+    return None
+
+
+def _first_per_group(items: np.ndarray, groups: np.ndarray, key: np.ndarray) -> np.ndarray:
+    """Per group present in *groups*, the item of *items* with the smallest *key* (ties:
+    the first)."""
+    if len(items) == 0:
+        return items
+    order = np.lexsort((key, groups))
+    g = groups[order]
+    return items[order[np.r_[True, g[1:] != g[:-1]]]]
+
+
+def _quotient_rows(P, rows_q: np.ndarray, col: np.ndarray, n: int) -> sp.csr_array:
+    """The matrix of the rows *rows_q* (one per quotient state) with the columns merged
+    into the quotient's (*col*: each state's quotient state)."""
+    m = P[rows_q]
+    out = sp.csr_array((m.data, col[m.indices], m.indptr), shape=(len(rows_q), n))
+    out.sum_duplicates()
+    return out
 
 
 def _maybe_system(mdp: MDP, maybe: np.ndarray, p1: np.ndarray, mch: np.ndarray,
@@ -510,10 +1126,12 @@ def _maybe_system(mdp: MDP, maybe: np.ndarray, p1: np.ndarray, mch: np.ndarray,
 
 # --------------------------------------------------------- method "policy"
 def _policy_method(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.ndarray, *,
-                   minimize: bool, want_policy: bool
+                   minimize: bool, want_policy: bool, bounds: bool = True
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
     """``(values, lower, upper, policy, iterations)`` by policy iteration on all maybe
-    states at once, given the graph-decided sets *p0* and *p1*."""
+    states at once, given the graph-decided sets *p0* and *p1*; without *bounds* the
+    certificate is not made (the lower and upper bounds are the values: for a caller
+    that certifies itself)."""
     n = mdp.n_states
     maybe = ~p0 & ~p1
     # (int32 during the solve when the choices fit, int64 in the result; the values are
@@ -558,14 +1176,16 @@ def _policy_method(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.ndarray,
     # rows for the iteration's products (a CSR matvec gathers; a CSC one scatters), columns
     # for the LU
     fmt = "csr" if lin == "iterative" else "csc"
-    cur, v, q, iterations = _iterate(system, cur, minimize=minimize, lin=lin, fmt=fmt)
+    factors: dict = {}
+    cur, v, q, iterations = _iterate(system, cur, minimize=minimize, lin=lin, fmt=fmt,
+                                     factors=factors)
     cur2, v2 = cur, v
     if want_policy and not minimize:
         # among the optimal choices, one closer to prob1 along optimal choices
         fin_choice = _toward(mdp, p1, ms, mch, q >= v[grp] - OPTIMAL_TOLERANCE, mch[cur])
         cur2 = np.searchsorted(mch, fin_choice)
         if not np.array_equal(cur2, cur):
-            v2, _a = _evaluate(system, cur2, lin, fmt, v)
+            v2, _a = _evaluate(system, cur2, lin, fmt, v, factors=factors)
             del _a
             if np.any(v2 < v - 1e-9):  # tie-break lost value: keep PI policy
                 log.debug("tie-broken policy lost value; keeping the policy-iteration policy")
@@ -573,20 +1193,34 @@ def _policy_method(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.ndarray,
     del q
     policy[ms] = mch[cur2]
     v2 = np.clip(v2, 0.0, 1.0)
-    delta, lo, hi = _certify(system, v2, cur2, minimize=minimize)
+    # each row's value b + P x is a sum over the choice's transitions (those into prob1
+    # summed into b)
+    terms = (mdp.indptr[mch + 1] - mdp.indptr[mch]).astype(np.int64)
+    sums = _row_sums(mdp, mch)
+    quotient = (None if minimize or mdp.n_choices == mdp.n_states
+                else (lambda: _maybe_ecs(mdp, maybe, m_idx, mch)))
+
+    def certify(v2):
+        lu = factors if factors.get("policy") is cur2 else None
+        return _certify(system, v2, cur2, minimize=minimize, terms=terms, lu=lu, lin=lin,
+                        quotient=quotient, sums=sums)
+
+    delta, lo, hi = certify(v2) if bounds else (0.0, v2, v2)
     for rtol, how in ((1e-3 * linalg.RESIDUAL_TOL, "iterative"), (linalg.RESIDUAL_TOL, "direct")):
         if not (delta > 1e-9 and lin == "iterative"):
             break
         # not accurate enough: iterate on, from the answer, to a 1000 times smaller
         # residual (a sparse LU of these chains can take gigabytes), then the LU's answer
-        x, _a = _evaluate(system, cur2, how, fmt, v2 if how == "iterative" else None, rtol)
+        x, _a = _evaluate(system, cur2, how, fmt, v2 if how == "iterative" else None, rtol,
+                          factors=factors)
         del _a
         v2 = np.clip(x, 0.0, 1.0)
-        delta, lo, hi = _certify(system, v2, cur2, minimize=minimize)
-    if delta >= 1.0:
-        log.warning("could not certify the reachability values; reporting the trivial "
-                    "bounds [0, 1]")
-    del system, b_all, p_all, grp, starts, mch, m_idx
+        delta, lo, hi = certify(v2)
+    factors.clear()
+    if math.isinf(delta):
+        log.info("could not certify the reachability values tightly; a side of the bounds "
+                 "is the trivial one")
+    del system, b_all, p_all, grp, starts, mch, m_idx, terms, sums
     values = np.where(p1, 1.0, 0.0)
     values[ms] = v2
     lower = values.copy()   # (made here: two arrays per state less during the solve)
@@ -594,6 +1228,38 @@ def _policy_method(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.ndarray,
     lower[ms] = lo
     upper[ms] = hi
     return values, lower, upper, policy, iterations
+
+
+def _row_sums(mdp: MDP, rows: np.ndarray) -> np.ndarray:
+    """The probabilities of each choice of *rows* summed in floating point (every choice
+    has one transition at least), in blocks of about :data:`_BLOCK` transitions (no
+    temporary as long as the model's transitions)."""
+    out = np.empty(len(rows))
+    lens = (mdp.indptr[rows + 1] - mdp.indptr[rows]).astype(np.int64)
+    ends = np.cumsum(lens)
+    cut = np.searchsorted(ends, np.arange(_BLOCK, int(ends[-1]) + _BLOCK, _BLOCK)) if len(
+        rows) else np.zeros(0, dtype=np.int64)
+    lo = 0
+    for hi in np.unique(np.append(np.minimum(cut + 1, len(rows)), len(rows))).tolist():
+        if hi <= lo:
+            continue
+        t = concat_ranges(mdp.indptr[rows[lo:hi]], lens[lo:hi])
+        seg = np.concatenate([[0], np.cumsum(lens[lo:hi])[:-1]])
+        out[lo:hi] = np.add.reduceat(mdp.prob[t], seg)
+        lo = hi
+    return out
+
+
+def _maybe_ecs(mdp: MDP, maybe: np.ndarray, m_idx: np.ndarray, mch: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """``(mec, internal)`` of the maximal end components among the maybe states: each
+    maybe state's component (-1: none), and per maybe-state choice whether it stays
+    inside its component (:func:`_certify`'s *quotient*)."""
+    from checker.graph import mec_decomposition
+
+    d = mec_decomposition(mdp, restrict=maybe)
+    ms = np.flatnonzero(maybe)
+    return np.asarray(d.mec_of_state)[ms].astype(np.int64), np.asarray(d.choices)[mch]
 
 
 # ---------------------------------------------- methods "topological", "interval"
@@ -618,17 +1284,25 @@ LARGE_LAYER = 256
 class _Layer:
     """One layer of :func:`_layers`: the components of one state (their states ``one``, the
     transitions of their choices, self-loops with weight 0, with ``succ``, ``w`` and the
-    row ``t_choice`` of each, the probability ``leave`` of leaving by each row, the global
-    choice rows ``ch``, ``starts``/``grp`` of each state's rows) and the states of the
-    larger components (``members``)."""
+    row ``t_choice`` of each, the probability ``leave`` of leaving by each row, rounded
+    down and up as ``leave_lo``/``leave_hi`` with the margins ``rel``/``tiny`` of the sums
+    out (:func:`_margins`), ``loops`` the rows without a transition out, the global choice
+    rows ``ch``, ``starts``/``grp`` of each state's rows) and the states of the larger
+    components (``members``)."""
 
-    __slots__ = ("one", "succ", "w", "t_choice", "leave", "ch", "starts", "grp", "members",
-                 "minimize", "mat", "best")
+    __slots__ = ("one", "succ", "w", "t_choice", "leave", "leave_lo", "leave_hi", "rel", "tiny",
+                 "loops", "ch", "starts", "grp", "members", "minimize", "mat", "best")
 
-    def __init__(self, one, succ, w, t_choice, leave, ch, starts, grp, members, minimize):
+    def __init__(self, one, succ, w, t_choice, out_terms, ch, starts, grp, members, minimize):
         self.one, self.succ, self.w, self.t_choice = one, succ, w, t_choice
-        self.leave, self.ch, self.starts, self.grp = leave, ch, starts, grp
+        self.ch, self.starts, self.grp = ch, starts, grp
         self.members, self.minimize = members, minimize
+        leave = np.bincount(t_choice, weights=w, minlength=len(ch))
+        self.rel, self.tiny = _margins(out_terms)
+        self.loops = leave <= 0.0           # (no transition out: contributes 0)
+        self.leave = np.where(self.loops, 1.0, leave)
+        self.leave_lo = np.where(self.loops, np.inf, _round_down(leave, self.rel, self.tiny))
+        self.leave_hi = np.where(self.loops, np.inf, _round_up(leave, self.rel, self.tiny))
         self.mat = self.best = None
         if len(succ) >= LARGE_LAYER:
             indptr = np.concatenate([[0], np.cumsum(np.bincount(t_choice, minlength=len(ch)))])
@@ -636,13 +1310,32 @@ class _Layer:
             self.best = SegmentReduce(np.diff(np.append(starts, len(ch))), minimize=minimize)
 
     def row_values(self, X: np.ndarray) -> list[np.ndarray]:
-        """``(P_c x_out) / (1 - P_c(self))`` of each row, for each column of *X*."""
+        """``(P_c x_out) / P_c(out)`` of each row, for each column of *X*: the value in
+        column 0; in column 1 (a lower bound) the sum rounded down over the leaving
+        probability rounded up, one float further down; in column 2 (an upper bound) the
+        other way round (infinite where the leaving probability rounds down to 0). A row
+        that only loops contributes 0."""
         if self.mat is not None:
             out = self.mat @ X[:self.mat.shape[1]]
-            return [out[:, c] / self.leave for c in range(X.shape[1])]
-        n = len(self.ch)
-        return [np.bincount(self.t_choice, weights=self.w * X[self.succ, c], minlength=n)
-                / self.leave for c in range(X.shape[1])]
+            outs = [out[:, c] for c in range(X.shape[1])]
+        else:
+            n = len(self.ch)
+            outs = [np.bincount(self.t_choice, weights=self.w * X[self.succ, c], minlength=n)
+                    for c in range(X.shape[1])]
+        rel, tiny, loops = self.rel, self.tiny, self.loops
+        vals = []
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for col, out in enumerate(outs):
+                if col == 0:
+                    val = np.where(loops, 0.0, out / self.leave)
+                elif col == 1:
+                    val = np.nextafter(_round_down(out, rel, tiny) / self.leave_hi, -np.inf)
+                else:
+                    val = np.where(loops, 0.0, np.where(
+                        self.leave_lo > 0.0,
+                        np.nextafter(_round_up(out, rel, tiny) / self.leave_lo, np.inf), np.inf))
+                vals.append(val)
+        return vals
 
     def reduce(self, q: np.ndarray) -> np.ndarray:
         if self.best is not None:
@@ -716,10 +1409,9 @@ def _single_layer(mdp: MDP, states: np.ndarray, members: np.ndarray, minimize: b
     t_choice = np.repeat(np.arange(len(ch)), t_len)
     succ, prob = mdp.succ[tr], mdp.prob[tr]
     self_loop = succ == owner[t_choice]
-    stay = np.bincount(t_choice, weights=np.where(self_loop, prob, 0.0), minlength=len(ch))
-    leave = np.where(stay < 1.0, 1.0 - stay, np.inf)       # a pure self-loop contributes 0
+    out_terms = t_len - np.bincount(t_choice, weights=self_loop, minlength=len(ch))
     starts, grp = _groups(n_ch)
-    return _Layer(states, succ, np.where(self_loop, 0.0, prob), t_choice, leave, ch, starts,
+    return _Layer(states, succ, np.where(self_loop, 0.0, prob), t_choice, out_terms, ch, starts,
                   grp, members, minimize)
 
 
@@ -758,9 +1450,12 @@ def _whole(mdp: MDP, p0: np.ndarray, p1: np.ndarray
 
 def _single_states(layer: _Layer, X: np.ndarray, policy: np.ndarray, choose: bool = True
                    ) -> None:
-    """Closed form for components of one state: ``max_c (P_c x_out) / (1 - P_c(self))``
-    (``min_c`` when the layer was made for the minimum), for each column of *X* (value and
-    both bounds); the first optimal choice of the value into *policy* with *choose*."""
+    """Closed form for components of one state: ``max_c (P_c x_out) / P_c(out)`` (``min_c``
+    when the layer was made for the minimum; ``P_c(out)`` the probability of leaving the
+    state, exactly ``1 - P_c(self)`` when the row sums to 1: so the row normalised), for
+    each column of *X* (the value, and the bounds rounded outwards:
+    :meth:`_Layer.row_values`); the first optimal choice of the value into *policy* with
+    *choose*."""
     for col, q in enumerate(layer.row_values(X)):
         best = layer.reduce(q)
         X[layer.one, col] = np.clip(best, 0.0, 1.0)
@@ -792,6 +1487,28 @@ def _components(mdp: MDP, states: np.ndarray, X: np.ndarray, policy: np.ndarray,
     best_of = SegmentReduce(n_ch, minimize=minimize)
     c_lo, c_hi = np.ascontiguousarray(c_out[:, 1]), np.ascontiguousarray(c_out[:, 2])
     starts, grp = _groups(n_ch)
+    # every row's value is a sum over the choice's transitions: its rounding margins (the
+    # row normalised: :func:`_margins`), and per state the largest of its rows' (applied
+    # after the best row is taken: the bound of the best row's value is within them)
+    sums = np.bincount(t_choice, weights=prob, minlength=len(ch))
+    rel, tiny = _margins(t_len, sums)
+    down_f, up_f = 1.0 - np.maximum.reduceat(rel, starts), 1.0 + np.maximum.reduceat(rel, starts)
+    tiny_s = np.maximum.reduceat(tiny, starts)
+
+    def lower(x):
+        """One step of the lower iterate, rounded down: below the exact step, so by
+        induction below the least fixpoint (the values)."""
+        y = best_of(m_in @ x + c_lo)
+        y *= down_f
+        y -= tiny_s
+        return np.maximum(y, 0.0, out=y)
+
+    def upper(x):
+        """One step of the upper iterate, rounded up (and at most 1)."""
+        y = best_of(m_in @ x + c_hi)
+        y *= up_f
+        y += tiny_s
+        return np.minimum(y, 1.0, out=y)
 
     def finish(lo, hi, step):
         x = np.clip(lo, 0.0, 1.0)
@@ -804,52 +1521,54 @@ def _components(mdp: MDP, states: np.ndarray, X: np.ndarray, policy: np.ndarray,
 
     def too_slow(step, now, seen, stop):
         """Would the geometric rate of the last 100 steps miss *stop* within the budget?
-        (Counted once the quantity has started to fall below 1/2, or when it has not
-        fallen at all in 100 steps: an end component keeps the upper iterate up.)"""
+        (Counted once the quantity has started to fall below 1/2, or when it has fallen
+        by less than a millionth in 100 steps: an end component keeps the upper iterate
+        up.)"""
         seen[step] = now
         before = seen.get(step - 100, 1.0)
         if step < 200 or before <= 0.0:
             return False
-        if now >= before:
+        if now >= before * (1.0 - 1e-6):
             return True
         if before > 0.5:
             return False
         rate = (now / before) ** 0.01
         return step + np.log(stop / now) / np.log(rate) > budget
 
-    # the lower iterate from 0 until it stops moving, then a guess just above it that is
-    # checked to be a pre-fixpoint (then an upper bound; tried again once the iterate has
-    # stopped entirely); else the upper iterate from 1
+    # the lower iterate from 0 until it stops moving; then an upper bound by the
+    # certificate of "policy" along the greedy policy (:func:`_component_upper`: a
+    # pre-fixpoint just above the lower iterate, as optimistic value iteration guesses,
+    # but shaped to fall where it must); else the upper iterate from 1 (interval
+    # iteration), and "policy" on the group when that is slow
     lo = np.zeros(k)
     seen: dict[int, float] = {}
     step = 0
-    stall = STALL
     hopeless = False
     while step < budget:
         step += 1
-        new = best_of(m_in @ lo + c_lo)
+        new = lower(lo)
         if step % 10 == 0:
-            moved = float((new - lo).max())
-            if moved <= stall:
-                guess = np.minimum(1.0, new * (1.0 + GUESS) + GUESS * 1e-4)
-                f_guess = best_of(m_in @ guess + c_hi)
-                if bool(np.all(f_guess <= guess + CHECK_SLACK)):
-                    return finish(new, np.maximum(f_guess, new), step)
-                if stall == 0.0:
-                    lo = new
-                    break
-                stall = 0.0
-            elif too_slow(step, max(moved, 1e-300), seen, STALL):
+            # (relative to the group's largest value: far from the target all are tiny)
+            moved = float((new - lo).max()) / max(float(new.max()), 1e-300)
+            if moved <= STALL:
+                lo = new
+                break
+            if too_slow(step, max(moved, 1e-300), seen, STALL):
                 lo = new
                 hopeless = True   # (the upper iterate would not do better)
                 break
         lo = new
+    if not hopeless:
+        hi = _component_upper(_System(c_hi, m_in, grp, starts), lo, t_len, sums, minimize)
+        if hi is not None:
+            return finish(lo, hi, step)
+    # every upper iterate from 1 is an upper bound (the values are at most 1)
     hi = np.ones(k)
     seen = {}
     while step < budget and not hopeless:
         step += 1
-        lo = best_of(m_in @ lo + c_lo)
-        hi = best_of(m_in @ hi + c_hi)
+        lo = lower(lo)
+        hi = upper(hi)
         if step % 10:
             continue
         gap = float((hi - lo).max())
@@ -857,14 +1576,44 @@ def _components(mdp: MDP, states: np.ndarray, X: np.ndarray, policy: np.ndarray,
             return finish(lo, hi, step)
         if too_slow(step, gap, seen, GAP):
             break
-    return step, _policy_iteration(mdp, states, ch, n_ch, t_len, succ, prob, loc, X, policy,
-                                   minimize)
+    try:
+        return step, _policy_iteration(mdp, states, ch, n_ch, t_len, succ, prob, loc, X,
+                                       policy, minimize,
+                                       _System(c_out[:, 0].copy(), m_in, grp, starts),
+                                       (c_lo, c_hi), sums)
+    except SolverError as exc:   # a policy's matrix singular in floating point
+        log.info("policy iteration on a group of %d states failed (%s); its upper bounds "
+                 "are 1", k, exc)
+        finish(lo, np.ones(k), step)
+        return step, 0
+
+
+def _component_upper(system: _System, v: np.ndarray, terms: np.ndarray, sums: np.ndarray,
+                     minimize: bool) -> np.ndarray | None:
+    """An upper bound on a group's values from its lower iterate *v*, by the certificate
+    of ``"policy"`` (:func:`_certify`'s upper side) for the greedy policy at *v* in the
+    group's *system* (its constants from the upper bounds outside): a pre-fixpoint of
+    that policy's operator for the minimum, of the Bellman operator for the maximum
+    (without the end components' quotient: a group that needs it goes on to the other
+    methods); None when it does not pass."""
+    b, P, grp, starts = system
+    rel, tiny = _margins(terms, sums)
+    cur = _group_best(b + P @ v, starts, grp, minimize)[1]
+    pc = P[cur]
+    own = (b[cur], pc, np.arange(len(v)), rel[cur], tiny[cur])
+    lin = linalg.choose_method(pc)
+    e = _direction(pc, _residual(*own, v), lin=lin)
+    if minimize:
+        return _policy_side(own, v, e, None, lin, upper=True, bounds=(0.0, 1.0))
+    return _bellman(system, rel, tiny, v, e, cur, upper=True, bounds=(0.0, 1.0), lin=lin)
 
 
 def _policy_iteration(mdp, states, ch, n_ch, t_len, succ, prob, loc, X, policy,
-                      minimize) -> int:
+                      minimize, system: _System, constants: tuple[np.ndarray, np.ndarray],
+                      sums: np.ndarray) -> int:
     """The group by ``"policy"`` on its sub-model, the transitions out of it to gadgets of
-    the known values."""
+    the values outside; then its bounds certified on the group's *system* with the
+    constants from the bounds outside (*constants*: lower, upper), by :func:`_certify`."""
     k = len(states)
     outside = loc[succ] < 0
     out_states = np.unique(succ[outside])
@@ -901,17 +1650,30 @@ def _policy_iteration(mdp, states, ch, n_ch, t_len, succ, prob, loc, X, policy,
     one[k:k + len(out_states)] = xv == 1.0
     p0 = prob0e(sub, tgt) if minimize else ~can_reach(sub, tgt)
     if p0[:k].any():
-        r = reachability(sub, tgt, minimize=minimize, method="policy")
+        r = reachability(sub, tgt, minimize=minimize, method="policy", exact=False)
         values, lower, upper, choice, iterations = (r.values, r.lower, r.upper, r.policy,
                                                     r.iterations)
     else:
         values, lower, upper, choice, iterations = _policy_method(
-            sub, tgt, p0, tgt | one, minimize=minimize, want_policy=False)
-    # the values are 1-Lipschitz in the outside values: widen by their distance to the bounds
-    below = float((xv - X[out_states, 1]).max()) if len(xv) else 0.0
-    above = float((X[out_states, 2] - xv).max()) if len(xv) else 0.0
-    X[states, 0] = np.asarray(values[:k])
-    X[states, 1] = np.clip(np.asarray(lower[:k]) - below, 0.0, 1.0)
-    X[states, 2] = np.clip(np.asarray(upper[:k]) + above, 0.0, 1.0)
-    policy[states] = ch[np.asarray(choice[:k])]   # sub-model choice j is ch[j]
+            sub, tgt, p0, tgt | one, minimize=minimize, want_policy=False, bounds=False)
+    del lower, upper
+    v = np.clip(np.asarray(values[:k]), 0.0, 1.0)
+    cur = np.asarray(choice[:k]).astype(np.int64)   # sub-model choice j is ch[j]
+    quotient = None if minimize else (lambda: _group_ecs(mdp, states, ch))
+    _delta, lo, hi = _certify(system, v, cur, minimize=minimize, terms=t_len,
+                              lin=linalg.choose_method(system.P[cur]), quotient=quotient,
+                              constants=constants, sums=sums)
+    X[states, 0], X[states, 1], X[states, 2] = v, lo, hi
+    policy[states] = ch[cur]
     return int(iterations)
+
+
+def _group_ecs(mdp: MDP, states: np.ndarray, ch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(mec, internal)`` of the maximal end components among the group *states* (its
+    choices *ch*), as :func:`_maybe_ecs`."""
+    from checker.graph import mec_decomposition
+
+    mask = np.zeros(mdp.n_states, dtype=bool)
+    mask[states] = True
+    d = mec_decomposition(mdp, restrict=mask)
+    return np.asarray(d.mec_of_state)[states].astype(np.int64), np.asarray(d.choices)[ch]

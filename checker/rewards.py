@@ -41,12 +41,12 @@ The unbounded objectives are computed as probabilities are (:mod:`checker.reach`
    ``b`` (scaled by a power of two to a largest reward of 1): policy iteration
    (:func:`checker.reach._iterate`, improvements relative to the values) from a proper
    policy (each state a choice that moves closer to the exit in the graph), then the
-   certification of :func:`checker.reach._certify` with the bound range ``[0, inf)``:
-   ``v - δ`` and ``v + δ`` checked as sub- and super-fixpoints for a δ relative to the
-   largest value, or, when that cannot be tight, for δ proportional to the policy's
-   expected number of steps from each state (one more solve), which makes the checks
-   of every row equally tight however far the values spread (expected times of 10^30
-   beside 1).
+   certification of :func:`checker.reach._certify` with the bound range ``[0, inf)``
+   (the same checks as for probabilities: each allows for its own rounding, the bounds
+   lie along the policy's accumulated residual, so that each state's bound is as tight
+   as its own neighbourhood allows, whatever the spread of the values). Bounds wider than :data:`TIGHT` relative are made exact by
+   policy iteration in rational arithmetic (:func:`checker.exact.policy_iteration_exact`,
+   within its limits).
 
 The step-bounded objectives (:func:`cumulative_reward` ``C<=k``, also discounted,
 :func:`instantaneous_reward` ``I=k``) are exactly ``k`` steps of vectorised value
@@ -81,7 +81,8 @@ __all__ = ["RewardResult", "choice_rewards", "state_rewards", "reachability_rewa
 log = logging.getLogger(__name__)
 
 #: bounds whose half-width is at most this times the largest value are tight enough; past
-#: it the certification is tried again with half-widths by expected steps
+#: it the system is solved again in rational arithmetic (:mod:`checker.exact`, within its
+#: limits)
 TIGHT = 1e-9
 _U = 2.0 ** -53
 
@@ -329,7 +330,7 @@ def _policy_solve(q: MDP, rew: np.ndarray, row_cls: np.ndarray, k: int, minimize
     states at once, or component by component (:func:`_by_components`); values, bounds
     and steps per class, and the method (``"policy"``, ``"topological"``, with
     ``"+exact"`` when solved again in rational arithmetic)."""
-    from checker.reach import _iterate, _maybe_system, _System
+    from checker.reach import _iterate, _maybe_system, _row_sums, _System
 
     top = float(rew.max()) if len(rew) else 0.0
     if top == 0.0:
@@ -362,14 +363,17 @@ def _policy_solve(q: MDP, rew: np.ndarray, row_cls: np.ndarray, k: int, minimize
         v, cur, iterations = _by_components(system, comps, cur, minimize)
         how = "topological"
     v = np.maximum(v, 0.0)
-    delta, lo, hi = _bounds(system, v, cur, minimize, lin, comps)
+    sums = _row_sums(q, mch)
+    delta, lo, hi = _bounds(system, v, cur, minimize, lin, sums)
     if lin == "iterative" and not _tight(delta, v):
         from checker.reach import _evaluate
 
         v = np.maximum(_evaluate(system, cur, "direct", "csc", None)[0], 0.0)
-        delta, lo, hi = _bounds(system, v, cur, minimize, "direct", comps)
-    if not _tight(delta, v) and k <= EXACT_STATES:
-        exact = _exact(system, cur, minimize)
+        delta, lo, hi = _bounds(system, v, cur, minimize, "direct", sums)
+    if not _tight(delta, v):
+        from checker.exact import row_sums_exact
+
+        exact = _exact(system, cur, minimize, row_sums_exact(q.indptr[:len(rew) + 1], q.prob))
         if exact is not None:
             v, lo, hi, steps = exact
             iterations += steps
@@ -492,173 +496,53 @@ def _by_components(system, comps: tuple[int, np.ndarray], cur: np.ndarray, minim
     return x, policy, iterations
 
 
-def _bounds(system, v: np.ndarray, cur: np.ndarray, minimize: bool, lin: str, comps=None):
-    """:func:`checker.reach._certify` with δ proportional to expected steps (see the module
-    docstring), its checks made with a bound on their rounding (no slack), on the system
-    scaled by a power of two to a largest value of 1.
+def _bounds(system, v: np.ndarray, cur: np.ndarray, minimize: bool, lin: str,
+            sums: np.ndarray | None = None):
+    """``(δ, lower, upper)`` by :func:`checker.reach._certify` (its checks allow for their
+    own rounding, the bounds along the policy's accumulated residual), on the system
+    scaled by a power of two to a largest value of 1, with the bound range ``[0, inf)``;
+    δ is the largest distance from *v* to a bound. Each row's value is its transitions'
+    products plus its reward (a state and an action reward summed: two terms); *sums*
+    are the rows' probabilities summed in floating point (the rows read as
+    distributions, as the reachability engine reads them)."""
+    from checker.reach import _certify, _System
 
-    The steps are the largest expected number of steps over the policies made of the
-    rows that tie with the optimum (within :data:`TIE` of the largest value; the policy's
-    own rows among them): each of those rows then has a margin of δ per step in the
-    checks, which a tie (another optimal choice, whose residual is rounding either way)
-    needs, and the other rows their own margin beyond the tie tolerance."""
-    from checker.reach import _certify, _iterate, _System
-
-    top = float(v.max())
+    top = float(v.max()) if len(v) else 0.0
     if top <= 0.0:
         return 0.0, v.copy(), v.copy()
     unit = 2.0 ** math.ceil(math.log2(top))
     unit_sys = _System(system.b / unit, system.P, system.grp, system.starts)
-    u = v / unit
-    steps = _tie_steps(unit_sys, u, cur, minimize, lin, comps)
-    if steps is None:
-        return math.inf, np.zeros(len(v)), np.full(len(v), math.inf)
-    d, lo, hi = _certify(unit_sys, u, cur, minimize=minimize, bounds=(0.0, math.inf),
-                         scale=steps * (top / unit / float(steps.max())), rounding=True)
-    return np.asarray(d) * unit, lo * unit, hi * unit
+    terms = np.diff(system.P.indptr).astype(np.int64) + 2
+    d, lo, hi = _certify(unit_sys, v / unit, cur, minimize=minimize, bounds=(0.0, math.inf),
+                         terms=terms, lin=lin, sums=sums)
+    return d * unit, lo * unit, hi * unit
 
 
-#: rows whose residual is within this (relative to the largest value) tie with the optimum
-TIE = 1e-10
+def _exact(system, cur: np.ndarray, minimize: bool, diag
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int] | None:
+    """Policy iteration in rational arithmetic from *cur* (:func:`checker.exact.policy_iteration_exact`,
+    within its limits), the rows normalised by their exact probability sums *diag* (the
+    rewards multiplied by them, so that only the probabilities are normalised): the
+    values rounded to floats and the floats just around them as bounds, or None past a
+    limit. For the rare systems floating point cannot solve (haddad-monmege: expected
+    times of 2^300)."""
+    from fractions import Fraction
 
-
-def _tie_steps(system, u: np.ndarray, cur: np.ndarray, minimize: bool, lin: str, comps=None
-               ) -> np.ndarray | None:
-    """The largest expected number of steps to the exit over the policies of the rows that
-    tie with the optimum (policy iteration of the reachability engine, from *cur*; by
-    components when *comps* says so); the policy's own expected steps when those are
-    not all finite; None when not even those are."""
-    from checker.reach import _evaluate, _iterate, _System
+    from checker import exact as ex
     from ltlmdp.errors import SolverError
 
-    fmt = "csr" if lin == "iterative" else "csc"
-    k = len(system.starts)
-    r = system.b + system.P @ u - u[system.grp]
-    tie = (r <= TIE) if minimize else (r >= -TIE)
-    tie[cur] = True
-
-    def steps_of(rows: np.ndarray) -> np.ndarray | None:
-        grp = system.grp[rows]
-        sub = _System(np.ones(len(rows)), system.P[rows], grp,
-                      np.searchsorted(grp, np.arange(k, dtype=grp.dtype)))
-        start = np.searchsorted(rows, cur)
-        try:
-            if comps is not None:
-                # (a subset of the rows: its components refine the system's, whose
-                # topological order is one of theirs)
-                steps = _by_components(sub, _components(sub) or comps, start, False)[0]
-            elif len(rows) > k:
-                steps = _iterate(sub, start, minimize=False, lin=lin, fmt=fmt, relative=True)[1]
-            else:
-                steps = _evaluate(sub, start, lin, fmt, None)[0]
-        except SolverError:
-            return None
-        if not (np.all(np.isfinite(steps)) and float(steps.min()) > 0.0):
-            return None
-        return steps
-
-    steps = steps_of(np.flatnonzero(tie))
-    if steps is None:
-        steps = steps_of(np.sort(np.asarray(cur, dtype=np.int64)))
-    return steps
-
-
-#: systems of at most this many states whose floating-point bounds are not tight are
-#: solved again in exact rational arithmetic (policy iteration with exact evaluations)
-EXACT_STATES = 5_000
-#: ... unless the elimination fills in more than this many entries
-EXACT_FILL = 2_000_000
-
-
-def _exact(system, cur: np.ndarray, minimize: bool
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int] | None:
-    """Policy iteration in rational arithmetic from *cur* (each evaluation an exact sparse
-    elimination of ``(I - P_cur) x = b`` over the model's probabilities as stored, each
-    improvement exact): the values rounded to floats and bounds one rounding away, or
-    None when an elimination fills in more than :data:`EXACT_FILL` entries. For the rare
-    systems floating point cannot solve (haddad-monmege: expected times of 2^300)."""
-    from fractions import Fraction
-
-    P = sp.csr_array(system.P)
-    k = len(system.starts)
-    n_rows = P.shape[0]
-    bq = [Fraction(float(x)) for x in system.b]
-    rows = [dict(zip(P.indices[P.indptr[r]:P.indptr[r + 1]].tolist(),
-                     (Fraction(float(x)) for x in P.data[P.indptr[r]:P.indptr[r + 1]])))
-            for r in range(n_rows)]
-    ends = np.append(system.starts, n_rows).tolist()
-    cur = [int(c) for c in cur]
-    steps = 0
-    while True:
-        steps += 1
-        x = _exact_solve([rows[c] for c in cur], [bq[c] for c in cur], k)
-        if x is None:
-            return None
-        changed = False
-        for s in range(k):
-            best, arg = None, cur[s]
-            for r in range(ends[s], ends[s + 1]):
-                qv = bq[r] + sum(p * x[j] for j, p in rows[r].items())
-                if best is None or (qv < best if minimize else qv > best):
-                    best, arg = qv, r
-            here = bq[cur[s]] + sum(p * x[j] for j, p in rows[cur[s]].items())
-            if (best < here) if minimize else (best > here):
-                cur[s], changed = arg, True
-        if not changed:
-            break
-    v = np.array([float(t) for t in x])
-    lo = np.array([f if Fraction(f) <= t else math.nextafter(f, -math.inf)
-                   for f, t in zip(v.tolist(), x)])
-    hi = np.array([f if Fraction(f) >= t else math.nextafter(f, math.inf)
-                   for f, t in zip(v.tolist(), x)])
+    b = [Fraction(float(r)) * d for r, d in zip(system.b.tolist(), diag)]
+    try:
+        x, _pol, steps = ex.policy_iteration_exact(system.P, b, system.starts, cur,
+                                                   minimize=minimize, diag=diag)
+    except ex.ExactLimitError as exc:
+        log.debug("no exact solve of an expected-reward system: %s", exc)
+        return None
+    except SolverError as exc:
+        log.debug("the exact solve of an expected-reward system failed: %s", exc)
+        return None
+    v, lo, hi = ex.float_bounds(x)
     return v, np.maximum(lo, 0.0), hi, steps
-
-
-def _exact_solve(rows: list[dict], b: list, k: int) -> list | None:
-    """``x = b + P x`` exactly: Gaussian elimination of ``(I - P)`` in the natural order,
-    rows as dicts; None past :data:`EXACT_FILL` entries."""
-    from fractions import Fraction
-
-    a = []
-    for i, r in enumerate(rows):
-        row = {j: -p for j, p in r.items() if j != i}
-        row[i] = 1 - r.get(i, Fraction(0))
-        a.append(row)
-    rhs = list(b)
-    col: dict[int, set] = {}
-    for i, row in enumerate(a):
-        for j in row:
-            col.setdefault(j, set()).add(i)
-    fill = sum(len(r) for r in a)
-    for i in range(k):
-        piv = a[i].get(i)
-        if not piv:
-            return None        # (I - P) of a proper policy is nonsingular)
-        for r in sorted(col.get(i, ())):
-            if r <= i:
-                continue
-            f = a[r].pop(i) / piv
-            col[i].discard(r)
-            for j, val in a[i].items():
-                if j == i:
-                    continue
-                new = a[r].get(j, 0) - f * val
-                if new:
-                    if j not in a[r]:
-                        fill += 1
-                        col.setdefault(j, set()).add(r)
-                    a[r][j] = new
-                elif j in a[r]:
-                    del a[r][j]
-                    col[j].discard(r)
-            rhs[r] -= f * rhs[i]
-            if fill > EXACT_FILL:
-                return None
-    x: list = [Fraction(0)] * k
-    for i in range(k - 1, -1, -1):
-        t = rhs[i] - sum(val * x[j] for j, val in a[i].items() if j != i)
-        x[i] = t / a[i][i]
-    return x
 
 
 def _check_bounds(v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
