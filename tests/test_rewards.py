@@ -140,6 +140,52 @@ def test_discounted_minimum_and_action_rewards():
     assert mn.lower[0] <= 4 / 3 <= mn.upper[0] and mn.lower[1] == 0.0
 
 
+def _exact_discounted(m, w, wc, g, minimize):
+    """The exact optimum of ``x = opt_c (w + wc + g P_c x)``, the rows normalised by their
+    exact sums (:func:`checker.exact.policy_iteration_exact` with ``diag``: the constants
+    multiplied by the sums over g so that only the probabilities are divided)."""
+    from checker import exact as ex
+
+    sign = -1 if minimize else 1
+    G = Fraction(g)
+    mat = m.matrix.tocsr()
+    sums = ex.row_sums_exact(mat.indptr, mat.data)
+    b = [sign * (Fraction(float(w[m.choice_state[c]])) + Fraction(float(wc[c])))
+         for c in range(m.n_choices)]
+    x, _pol, _it = ex.policy_iteration_exact(mat, [bi * s / G for bi, s in zip(b, sums)],
+                                             m.row_starts[:-1], m.row_starts[:-1],
+                                             minimize=False, diag=[s / G for s in sums])
+    return [sign * t for t in x]
+
+
+def test_discounted_bounds_of_signed_rewards_contain_the_exact_optimum():
+    """Random MDPs with rewards of both signs and sizes, state and action rewards, several
+    discounts, max and min: the bounds contain the exact rational optimum and the value
+    is within 1e-9 of it (the certificate shifts the rewards to be nonnegative)."""
+    rng = np.random.default_rng(1)
+    for trial in range(60):
+        n = int(rng.integers(2, 12))
+        rows = []
+        for s in range(n):
+            for a in range(int(rng.integers(1, 4))):
+                k = int(rng.integers(1, min(4, n) + 1))
+                succ = rng.choice(n, size=k, replace=False)
+                p = rng.random(k)
+                p /= p.sum()
+                rows.append((s, f"a{a}", {int(t): float(q) for t, q in zip(succ, p)}))
+        m = mdp(rows, n)
+        w = rng.normal(size=n) * 10.0 ** rng.integers(-3, 4)
+        wc = rng.normal(size=m.n_choices) * rng.integers(0, 2)
+        g = float(rng.choice([0.3, 0.5, 0.9, 0.99, 0.999]))
+        minimize = bool(rng.integers(0, 2))
+        res, _how = discounted_value(m, w, wc, g, minimize=minimize)
+        exact = _exact_discounted(m, w, wc, g, minimize)
+        for i in range(n):
+            assert Fraction(float(res.lower[i])) <= exact[i] <= Fraction(float(res.upper[i])), \
+                (trial, i, float(exact[i]), res.lower[i], res.upper[i])
+            assert abs(float(exact[i]) - res.values[i]) <= 1e-9 * max(1.0, abs(float(exact[i])))
+
+
 def test_huge_expected_times_keep_relative_bounds():
     """A chain whose expected time doubles per state (as haddad-monmege's): from state i
     the walk goes on with 1/2 and restarts with 1/2; T from 0 is 2^(n+1) - 2."""
