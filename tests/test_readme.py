@@ -83,3 +83,24 @@ def test_the_documentation_pages_point_only_inside_the_repository():
         for t in re.findall(r"\]\(([^)#]+)\)", text):
             if "://" not in t:
                 assert (page.parent / t).exists(), (page.name, t)
+
+
+def test_readme_learned_return_is_what_learn_reports(capsys, tmp_path, monkeypatch):
+    """The README's excerpt of ``learn --json`` (the certified probability beside the
+    exact discounted return) is what that command prints."""
+    import json
+    import math
+
+    monkeypatch.chdir(tmp_path)
+    (line,) = [ln for ln in example_commands() if ln.startswith("ltlmdp learn ")]
+    assert main(shlex.split(line)[1:]) == 0
+    learned = json.loads(capsys.readouterr().out)["learned"]
+    (excerpt,) = [b for b in blocks("text") if '"discounted_return"' in b]
+    shown = float(re.search(r'"value": ([0-9.]+)', excerpt).group(1))
+    lo, hi = (float(x) for x in re.search(r'"bounds": \[([0-9.]+), ([0-9.]+)\]', excerpt).groups())
+    ret = learned["discounted_return"]
+    assert learned["certified_probability"] == 1.0 and '"certified_probability": 1.0' in excerpt
+    assert math.isclose(ret["value"], shown, rel_tol=1e-12)
+    assert math.isclose(ret["bounds"][0], lo, rel_tol=1e-12)
+    assert math.isclose(ret["bounds"][1], hi, rel_tol=1e-12)
+    assert ret["bounds"][0] <= ret["value"] <= ret["bounds"][1] and ret["gamma"] == 0.98
