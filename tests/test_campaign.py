@@ -266,3 +266,27 @@ def test_an_in_process_job_calls_compute_and_prints_nothing(capsys):
     assert (bad.exit_code, bad.result) == (2, None) and "zz" in bad.error
     typo = run_in_process(["check", "example:grid5x5", "--ltl", SPEC, "--bogus", "--json"])
     assert typo.exit_code == 2 and "unrecognized arguments: --bogus" in typo.error
+
+
+def test_a_learn_row_reports_the_exact_discounted_return_beside_the_certified_probability(tmp_path):
+    """Each learn job's row carries the learned policy's certified satisfaction probability
+    and, beside it, its exact discounted return (value within its bounds, the learner's
+    reward and discount), the same as ``ltlmdp learn ... --json`` run alone."""
+    spec = {"jobs": [{"command": "learn", "model": "example:grid5x5", "ltl": SPEC,
+                      "args": ["--episodes", "60"], "seeds": [3],
+                      "grid": {"--method": ["algorithm1", "q-two-discount"]}}]}
+    summary = run_campaign(expand_spec(spec, str(tmp_path)), str(tmp_path), sequential=True)
+    assert summary["ok"] == 2, summary
+    rows = read_results(str(tmp_path / "results.jsonl"))
+    for row in rows.values():
+        learned = row["result"]["learned"]
+        assert 0.0 <= learned["certified_probability"] <= 1.0
+        ret = learned["discounted_return"]
+        assert ret is not None and isinstance(ret["gamma"], float) and ret["reward"]
+        lo, hi = ret["bounds"]
+        assert lo <= ret["value"] <= hi and hi - lo <= 1e-6 * max(1.0, abs(ret["value"]))
+        rc, out, err = run_cli(list(row["argv"]))
+        assert rc in (0, 1), err
+        alone = json.loads(out)["learned"]
+        assert alone["discounted_return"] == ret
+        assert alone["certified_probability"] == learned["certified_probability"]
