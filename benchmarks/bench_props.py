@@ -224,10 +224,14 @@ def _parse(tool: str, run, prop: str):
         doc = run.json()
     except json.JSONDecodeError:
         return None, None
+    if not isinstance(doc, dict):
+        return None, None
     if tool == "ltlmdp":
+        if not doc.get("properties"):   # (an error document: no answer)
+            return None, None
         entry = doc["properties"][0]
-        return entry.get("value"), doc["model"]["states"]
-    return doc["values"].get(prop), doc.get("states")
+        return entry.get("value"), doc.get("model", {}).get("states")
+    return doc.get("values", {}).get(prop), doc.get("states")
 
 
 COLUMNS = ["instance", "states ltlmdp / Storm", "reference", "ltlmdp", "Storm", "ltlmdp (s)",

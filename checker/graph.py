@@ -31,6 +31,7 @@ __all__ = [
     "state_graph",
     "sccs",
     "sccs_within",
+    "component_layers",
     "bottom_sccs",
     "mec_decomposition",
     "can_reach",
@@ -322,6 +323,49 @@ def sccs_within(mdp: MDP, states: np.ndarray) -> tuple[int, np.ndarray]:
     del g
     uniq, inv = np.unique(labels[states], return_inverse=True)
     return len(uniq), inv.astype(np.int64, copy=False)
+
+
+def component_layers(n_comp: int, comp: np.ndarray, src: np.ndarray, dst: np.ndarray, what: str):
+    """The components ``0 .. n_comp - 1`` of the states (*comp*: each state's) in layers of a
+    topological order of the component graph, successors first: each layer (an array of
+    component numbers, yielded) is every component whose successors (along the edges
+    ``src -> dst`` between states) are all in earlier layers (Kahn's algorithm,
+    vectorised: only the edges into a layer are looked at after it). The graph is known
+    in advance, so the caller may solve each layer before asking for the next.
+
+    Raises :class:`~ltlmdp.errors.InconsistencyError` (naming *what*) when some components
+    are never ready: the graph of components is then not acyclic (not a graph of SCCs)."""
+    from ltlmdp.errors import InconsistencyError
+
+    comp = np.asarray(comp)
+    k = len(comp)
+    cross = comp[src] != comp[dst]
+    e_src, e_dst = comp[src[cross]], np.asarray(dst)[cross]
+    del cross
+    order = np.argsort(e_dst, kind="stable")
+    e_src, e_dst = e_src[order], e_dst[order]
+    in_start = np.searchsorted(e_dst, np.arange(k + 1))
+    del e_dst, order
+    pending = np.bincount(e_src, minlength=n_comp)
+    size = np.bincount(comp, minlength=n_comp)
+    by_comp = np.argsort(comp, kind="stable")
+    comp_start = np.concatenate([[0], np.cumsum(size)])
+    ready = np.flatnonzero(pending == 0)
+    done = 0
+    while len(ready):
+        yield ready
+        batch = by_comp[concat_ranges(comp_start[ready], size[ready])]
+        done += len(ready)
+        hit = e_src[concat_ranges(in_start[batch], in_start[batch + 1] - in_start[batch])]
+        if len(hit):
+            touched, dec = np.unique(hit, return_counts=True)
+            pending[touched] -= dec
+            ready = touched[pending[touched] == 0]
+        else:
+            ready = hit
+    if done != n_comp:
+        raise InconsistencyError(f"the component graph of {what} is not acyclic ({done} of "
+                                 f"{n_comp} components solved)")
 
 
 def bottom_sccs(graph: MDP | sp.sparray | sp.spmatrix) -> tuple[int, np.ndarray, np.ndarray]:

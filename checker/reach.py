@@ -132,8 +132,8 @@ from ltlmdp.mdp import MDP, index_dtype
 from ltlmdp.util import concat_ranges
 
 from checker._segments import SegmentReduce
-from checker.graph import (attractor_distance, can_reach, choices_inside, group_argmin, prob0e,
-                           prob01, sccs_within)
+from checker.graph import (attractor_distance, can_reach, choices_inside, component_layers,
+                           group_argmin, prob0e, prob01, sccs_within)
 
 __all__ = [
     "ReachResult",
@@ -1346,8 +1346,7 @@ class _Layer:
 def _layers(mdp: MDP, maybe: np.ndarray, comps: tuple[int, np.ndarray], minimize: bool
             ) -> list[_Layer]:
     """The maybe states' components in layers of a topological order of the component
-    graph (Kahn's algorithm, vectorised: a layer is every component whose successors are
-    all in earlier layers). Depends only on the model and *maybe*: a caller solving the
+    graph (:func:`checker.graph.component_layers`). Depends only on the model and *maybe*: a caller solving the
     same states for many right-hand sides (the levels of a reward bound) builds it once
     (for the optimum it is made for: *minimize*)."""
     ms = np.flatnonzero(maybe)
@@ -1362,38 +1361,15 @@ def _layers(mdp: MDP, maybe: np.ndarray, comps: tuple[int, np.ndarray], minimize
     src = local[t_state[inner]]
     dst = local[mdp.succ[inner]]
     del t_state, inner, local
-    # edges between components (with multiplicity), grouped by the state entered
-    cross = comp[src] != comp[dst]
-    e_src, e_dst = comp[src[cross]], dst[cross]
-    order = np.argsort(e_dst, kind="stable")
-    e_src, e_dst = e_src[order], e_dst[order]
-    in_start = np.searchsorted(e_dst, np.arange(k + 1))
-    pending = np.bincount(e_src, minlength=n_scc)
     by_comp = np.argsort(comp, kind="stable")
     comp_start = np.concatenate([[0], np.cumsum(size)])
-    ready = np.flatnonzero(pending == 0)
-    done = 0
     layers = []
-    while len(ready):
+    for ready in component_layers(n_scc, comp, src, dst, "the maybe states"):
         small = ready[size[ready] == 1]
         big = ready[size[ready] > 1]
         one = by_comp[comp_start[small]]
         members = by_comp[concat_ranges(comp_start[big], size[big])]
         layers.append(_single_layer(mdp, ms[one], ms[members], minimize))
-        batch = np.concatenate([one, members])
-        done += len(ready)
-        # components that now have every successor solved (only the edges into this layer)
-        idx = concat_ranges(in_start[batch], in_start[batch + 1] - in_start[batch])
-        hit = e_src[idx]
-        if len(hit):
-            touched, dec = np.unique(hit, return_counts=True)
-            pending[touched] -= dec
-            ready = touched[pending[touched] == 0]
-        else:
-            ready = hit
-    if done != n_scc:
-        raise InconsistencyError(f"the component graph of the maybe states is not acyclic "
-                                 f"({done} of {n_scc} components solved)")
     return layers
 
 

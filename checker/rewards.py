@@ -72,7 +72,7 @@ from ltlmdp.util import concat_ranges
 
 from checker._segments import SegmentReduce
 from checker.graph import (attractor_distance, bottom_sccs, can_reach, choices_inside,
-                           group_argmin, mec_decomposition, prob01, prob1e)
+                           component_layers, group_argmin, mec_decomposition, prob01, prob1e)
 
 __all__ = ["RewardResult", "choice_rewards", "state_rewards", "reachability_reward",
            "total_reward", "expected_time", "cumulative_reward", "instantaneous_reward",
@@ -423,23 +423,15 @@ def _by_components(system, comps: tuple[int, np.ndarray], cur: np.ndarray, minim
     ends = np.append(starts[1:], n_rows)
     size = np.bincount(lab, minlength=n_comp)
     src = np.repeat(grp, np.diff(P.indptr))
-    cross = lab[src] != lab[P.indices]
-    e_src = lab[src[cross]]
-    e_dst = P.indices[cross]
-    del src, cross
-    order = np.argsort(e_dst, kind="stable")
-    e_src, e_dst = e_src[order], e_dst[order]
-    in_start = np.searchsorted(e_dst, np.arange(k + 1))
-    pending = np.bincount(e_src, minlength=n_comp)
+    layers = component_layers(n_comp, lab, src, P.indices, "an expected-reward system")
+    del src
     by_comp = np.argsort(lab, kind="stable")
     comp_start = np.concatenate([[0], np.cumsum(size)])
     x = np.zeros(k)
     policy = np.asarray(cur, dtype=np.int64).copy()
     iterations = 0
-    ready = np.flatnonzero(pending == 0)
-    done = 0
     local = np.full(k, -1, dtype=np.int64)    # (a component's own numbering, reset after it)
-    while len(ready):
+    for ready in layers:
         one = by_comp[comp_start[ready[size[ready] == 1]]]
         if len(one):
             n_r = ends[one] - starts[one]
@@ -481,18 +473,6 @@ def _by_components(system, comps: tuple[int, np.ndarray], cur: np.ndarray, minim
             policy[members] = rows[pol]
             iterations += its
             local[members] = -1
-        batch = by_comp[concat_ranges(comp_start[ready], size[ready])]
-        done += len(ready)
-        hit = e_src[concat_ranges(in_start[batch], in_start[batch + 1] - in_start[batch])]
-        if len(hit):
-            touched, dec = np.unique(hit, return_counts=True)
-            pending[touched] -= dec
-            ready = touched[pending[touched] == 0]
-        else:
-            ready = hit
-    if done != n_comp:
-        raise InconsistencyError(f"the component graph of an expected-reward system is not "
-                                 f"acyclic ({done} of {n_comp} components solved)")
     return x, policy, iterations
 
 
