@@ -398,7 +398,7 @@ class PropertyChecker:
     def _reward_vectors(self, op: ast.RewardOp, minimize: bool
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The optimal value of an ``R`` or ``T`` operator at every state, with bounds."""
-        from checker import rewards as rw
+        import checker.rewards as rw
 
         m, path = self.model, op.path
         name = None if op.reward is None else op.reward.name  # type: ignore[attr-defined]
@@ -489,7 +489,7 @@ class PropertyChecker:
                         states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``a U^{rew{"r"}~d} b`` and ``F^{rew{"r"}~d} b``
         (:func:`checker.reward_bounded.reward_bounded_reachability`)."""
-        from checker import rewards as rw
+        import checker.rewards as rw
 
         try:
             from checker.reward_bounded import reward_bounded_reachability

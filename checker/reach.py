@@ -378,7 +378,7 @@ def _exact_maybe(mdp: MDP, maybe: np.ndarray, p1: np.ndarray, choice: np.ndarray
     A Markov chain is one exact solve; an MDP exact policy iteration from the float
     policy *choice* (for the maximum made proper first: the states it keeps among the
     maybe states forever take the choice closest to the probability-1 states)."""
-    from checker import exact as ex
+    import checker.exact as ex
 
     limits = ex.DEFAULT_LIMITS
     ms = np.flatnonzero(maybe)

@@ -508,7 +508,7 @@ def _exact(system, cur: np.ndarray, minimize: bool, diag
     times of 2^300)."""
     from fractions import Fraction
 
-    from checker import exact as ex
+    import checker.exact as ex
     from ltlmdp.errors import SolverError
 
     b = [Fraction(float(r)) * d for r, d in zip(system.b.tolist(), diag)]
