@@ -1405,10 +1405,11 @@ def discounted_value(mdp: MDP, state_rewards: np.ndarray, action_rewards: np.nda
     LP's values and the policy iteration's may not differ by more than
     :data:`LP_AGREEMENT` of the scale (:func:`require_lp_agreement`) (an :class:`~ltlmdp.errors.InconsistencyError`
     otherwise), and certified by the reachability engine's certification
-    (:func:`checker.reach._certify` on ``x = max_c (r_c + gamma P_c x)``, rewards scaled
-    by a power of two to at most 1): the values of the last policy ``v`` with ``v - δ``
-    a sub-fixpoint of its operator and ``v + δ`` a super-fixpoint of the Bellman
-    operator, so the optimum lies between them. The minimum is minus the maximum of the
+    (:func:`_certified`: :func:`checker.reach._certify` on ``x = max_c (r_c + gamma P_c
+    x)``, the rewards shifted to be nonnegative and scaled by a power of two): a lower
+    bound that is a sub-fixpoint of the last policy's operator and an upper bound that
+    is a pre-fixpoint of the Bellman operator, both checked with their rounding, so the
+    optimum lies between them. The minimum is minus the maximum of the
     negated rewards. When the LP solver gives no answer, policy iteration alone does
     (and the method says so).
 
