@@ -18,6 +18,13 @@ Reachability (:mod:`checker.reach`, the engine every probability goes through):
   policy iteration, topological (component by component) or interval iteration, bounds
 - :func:`max_reachability` -- the maximum with its optimal policy
 
+Rewards on the same engine:
+
+- :func:`long_run_average` (:mod:`checker.longrun`) -- long-run average reward and
+  steady-state probabilities of a Markov chain, or their maximum / minimum on an MDP
+- :func:`reward_bounded_reachability` (:mod:`checker.reward_bounded`) -- Storm's
+  reward-bounded until (``F^{rew<=d}``, ``F^{rew>=B}``) by the epoch unfolding
+
 The automaton of an LTL formula (:mod:`checker.automaton`, one rule for every caller):
 
 - :func:`choose_automaton` -- the automaton to build the product from, and the candidates
@@ -41,7 +48,11 @@ verification (:mod:`checker.verify`):
   ``policy(mdp_state, automaton_state)``, :class:`ProductController` (memory
   updated on product states); :func:`read_array_policy` (.npy, .npz, .csv),
   :func:`save_policy_npz` (:mod:`checker.policies.readwrite`)
-- :func:`verify_policy` -- induced chain, BSCCs, exact probability, certificate
+- :func:`verify_policy` -- induced chain, BSCCs, exact probability, certificate (and with
+  ``reward=`` the policy's expected reward)
+- :func:`policy_reward`, :func:`induced_model` -- a policy's expected reward
+  (:class:`ModelReward` of a reward structure, :class:`ProductReturn` of a reward per product
+  state), the induced chain as a model of kind ``"dtmc"`` (:class:`InducedChain`)
 - :func:`recheck_certificate` -- re-check a certificate from model, automaton and policy
 - :func:`require_recheck`, :func:`require_within_pmax` -- the same checks raising
   :class:`~ltlmdp.errors.InconsistencyError` (exit code 3 in the CLI) on a contradiction
@@ -82,6 +93,8 @@ from checker.maxprob import (
     min_probability,
 )
 from checker.reach import ReachResult, max_reachability, reachability
+from checker.longrun import long_run_average
+from checker.reward_bounded import reward_bounded_reachability
 from checker.policies.kinds import (
     FiniteMemoryController,
     LocalActions,
@@ -101,7 +114,13 @@ from checker.policies.readwrite import (
 )
 from checker.verify import (
     Certificate,
+    InducedChain,
+    ModelReward,
+    ProductReturn,
+    RewardResult,
     Verification,
+    induced_model,
+    policy_reward,
     recheck_certificate,
     require_recheck,
     require_within_pmax,
@@ -113,12 +132,14 @@ __all__ = [
     "prob0a", "prob0e", "prob01", "prob1a", "prob1e", "reachable", "sccs", "sccs_within",
     "state_graph",
     "ReachResult", "max_reachability", "reachability", "AutomatonChoice", "choose_automaton",
+    "long_run_average", "reward_bounded_reachability",
     "AcceptingECs", "MaxProbResult", "accepting_ecs", "expected_steps",
     "max_probability", "min_probability",
     "FiniteMemoryController", "MemorylessPolicy", "controller_from_product_policy",
     "policy_from_json", "policy_to_json", "read_policy", "write_policy",
     "Certificate", "Verification", "recheck_certificate", "require_recheck", "require_within_pmax",
-    "verify_policy",
+    "verify_policy", "InducedChain", "ModelReward", "ProductReturn", "RewardResult",
+    "induced_model", "policy_reward",
     "LocalActions", "ProductController", "QTable", "StochasticPolicy", "read_array_policy",
     "save_policy_npz",
     "check_properties", "PropertyResult",

@@ -18,6 +18,7 @@ inconsistency.
 from __future__ import annotations
 
 import argparse
+import math
 from typing import Any
 
 from ltlmdp.cli._common import Console, Outcome, load_model_arg
@@ -61,10 +62,12 @@ def check_options(args: argparse.Namespace) -> None:
             raise ParameterError(f"--{opt.replace('_', '-')} applies to PRISM properties (expected "
                                  "--prop or --props)")
     if props:
-        for opt in ("policy", "policy_out", "policy_kind", "temperature"):
-            if getattr(args, opt, None) is not None:
-                raise ParameterError(f"--{opt.replace('_', '-')} applies to --ltl and --hoa, not "
-                                     "to PRISM properties")
+        if getattr(args, "policy_out", None) is not None:
+            raise ParameterError("--policy-out applies to --ltl and --hoa, not to PRISM properties")
+        for opt in ("policy_kind", "temperature"):
+            if getattr(args, opt, None) is not None and getattr(args, "policy", None) is None:
+                raise ParameterError(f"--{opt.replace('_', '-')} describes a --policy file "
+                                     "(expected --policy FILE)")
         if getattr(args, "pmin", False):
             raise ParameterError("--pmin applies to --ltl; a PRISM property says Pmin=? itself")
 
@@ -91,6 +94,8 @@ def _fmt(x: Any) -> str:
     if isinstance(x, int):
         return str(x)
     if isinstance(x, float):
+        if math.isinf(x):       # as PRISM prints it
+            return "Infinity" if x > 0 else "-Infinity"
         return f"{x:.12g}"
     if isinstance(x, list):
         return "[" + ", ".join(_fmt(v) for v in x) + "]"
@@ -108,9 +113,11 @@ def result_line(res) -> str:
     elif res.filter in ("forall", "exists") and res.states > 1:
         extra.append(f"{res.filter} over {res.states:,} states")
     if isinstance(res.value, bool) and res.bounds is not None:
-        extra.append(f"probability in [{res.bounds[0]:.12g}, {res.bounds[1]:.12g}]")
+        what = ("expected reward" if res.kind.startswith("R") else "expected time"
+                if res.kind.startswith("T") else "probability")
+        extra.append(f"{what} in [{_fmt(res.bounds[0])}, {_fmt(res.bounds[1])}]")
     elif res.bounds is not None and not res.bounds[0] == res.bounds[1] == res.value:
-        extra.append(f"bounds [{res.bounds[0]:.12g}, {res.bounds[1]:.12g}]")
+        extra.append(f"bounds [{_fmt(res.bounds[0])}, {_fmt(res.bounds[1])}]")
     if res.filter in ("print", "printall", "argmin", "argmax"):
         value = f"{len(res.value):,} states: " + ", ".join(
             _fmt(v) for v in res.value[:10]) + (" ..." if len(res.value) > 10 else "")
@@ -158,9 +165,19 @@ def outcome(args: argparse.Namespace, console: Console) -> Outcome:
         cut["terminal"] = terminal_for(pfile, prop_consts)(program)
         return cut["terminal"]
 
+    policy = getattr(args, "policy", None)
     with stage("read", f" {args.model}"):
+        # (with a policy every state is built: the policy names the states of the full model)
         model = load_model_arg(args, stage=stage, constants=model_consts,
-                               terminal=None if args.build_full else terminal, console=console)
+                               terminal=None if args.build_full or policy else terminal,
+                               console=console)
+    chain = None
+    if policy:   # the properties are the policy's: checked on its induced Markov chain
+        from ltlmdp.cli.check import policy_chain
+
+        with stage("read_policy"):
+            chain = policy_chain(args, model)
+        model = chain.mdp
     with stage("resolve"):
         resolved = resolve(pfile, model, prop_consts)
     n = len(resolved)
@@ -182,4 +199,8 @@ def outcome(args: argparse.Namespace, console: Console) -> Outcome:
         "fair": bool(args.fair),
         "timings": timings,
     }
+    if chain is not None:
+        out["policy"] = {"file": policy, "kind": chain.kind,
+                         "chain": {"states": chain.mdp.n_states,
+                                   "transitions": chain.mdp.n_transitions}}
     return Outcome(out, lambda: "\n".join(result_line(r) for r in results) + "\n")

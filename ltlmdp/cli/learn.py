@@ -8,7 +8,9 @@ The model's probabilities are used only to simulate it (the learner sees
 sampled successors) and, at the end, to verify the learned policy exactly
 with ``checker.verify_policy`` on the plain product (no training resets); the
 certificate is re-checked, and a learned policy certified above Pmax is an
-internal inconsistency (exit code 3).
+internal inconsistency (exit code 3). Beside the certified probability the output
+gives the learned policy's exact discounted return for the learner's own reward and
+discount (``learned.discounted_return``, :func:`synth.qlearning.own_return`).
 
 ``MODEL`` takes the forms of every command (a file, a PRISM model with ``--const``,
 ``example:NAME``, ``gridworld[:N]``). Without ``--seed`` a seed is drawn and reported, so that
@@ -90,8 +92,9 @@ def register(subparsers: Any) -> None:
     add_state_limit(p)
     p.add_argument("--json", action="store_true", help="print the JSON result on stdout (docs/learn.md)")
     p.add_argument("--policy-out", metavar="FILE",
-                   help="write the learned product policy as JSON (- for standard output, the "
-                        "report then goes to stderr)")
+                   help="write the learned policy as JSON: a product policy, or for q-limit-reach "
+                        "and q-two-discount a product controller (memory: the mode); - for "
+                        "standard output, the report then goes to stderr")
     p.set_defaults(func=run)
 
 
@@ -138,10 +141,6 @@ def check_learning_args(args: argparse.Namespace) -> None:
         if given:
             raise ParameterError(f"{', '.join(given)} {'is' if len(given) == 1 else 'are'} for "
                                  f"--method algorithm1, not {method} (its step size is --lr)")
-        if getattr(args, "policy_out", None) and method in ("q-limit-reach", "q-two-discount"):
-            raise ParameterError(f"--policy-out writes a memoryless product policy; the policy of "
-                                 f"{method} remembers the pair it committed to (a product "
-                                 "controller, verified here but without a file form yet)")
         if not 0.0 < args.lr <= 1.0:
             raise ParameterError(f"--lr must be in (0, 1], got {args.lr}")
     if args.alpha is None:
@@ -259,7 +258,8 @@ def learn_and_certify(model: MDP, automaton: RabinAutomaton, args: argparse.Name
             "product": product.summary(), "pmax": float(mp.pmax), "pair": None,
             "learned": {"certified_probability": float(ver.probability),
                         "probability_one": bool(ver.probability_one), "steps": 0, "seconds": 0.0,
-                        "steps_per_second": 0.0, "resets_violation": 0, "resets_periodic": 0},
+                        "steps_per_second": 0.0, "resets_violation": 0, "resets_periodic": 0,
+                        "discounted_return": None},
             "pairs": [], "curve": [], "settings": settings, "method": method,
         }
         return {"json": out, "result": None, "product": product, "policy": mp.policy,
@@ -300,7 +300,16 @@ def learn_and_certify(model: MDP, automaton: RabinAutomaton, args: argparse.Name
     best_i, best = max(runs, key=lambda r: (last(r[1])[1], last(r[1])[0]))
     final_p, final_one = last(best)
     policy = qcert.policy(best) if q_method else product_policy(best.policy, product)
+    from synth.qlearning import own_return
+
+    # the learner's own objective, exactly, beside the certified probability (docs/learn.md)
+    extra = ({"zeta": args.zeta} if method == "q-limit-reach" else
+             {"gamma_b": args.gamma_b} if method == "q-two-discount" else
+             {"w_good": args.w_good, "w_bad": args.w_bad})
+    spec = own_return(method, product, gamma=args.gamma, pair=best_i,
+                      pairs=tuple(best.pairs) if modes else (), **extra)
     ver = checker.verify_policy(product, policy)
+    returned = checker.policy_reward(product, policy, spec)
     checker.require_within_pmax(ver, mp, "the learned policy")
     out = {
         "model": {"states": model.n_states, "choices": model.n_choices},
@@ -316,6 +325,7 @@ def learn_and_certify(model: MDP, automaton: RabinAutomaton, args: argparse.Name
             "steps_per_second": round(best.steps_per_second, 1),
             "resets_violation": best.resets_violation,
             "resets_periodic": best.resets_periodic,
+            "discounted_return": _return_json(returned, method, args),
         },
         "pairs": [{"pair": i, "certified_probability": last(r)[0], "probability_one": last(r)[1]}
                   for i, r in runs],
@@ -334,6 +344,27 @@ def learn_and_certify(model: MDP, automaton: RabinAutomaton, args: argparse.Name
                                  f"and {ver.probability!r} when verified again")
     return {"json": out, "result": best, "product": product, "policy": policy,
             "pmax_result": mp, "verification": ver}
+
+
+#: the learners' own rewards (``docs/learn.md``)
+RETURN_REWARD = {"algorithm1": "rabin-weighted", "q-rabin": "rabin-weighted",
+                 "q-limit-reach": "limit-reach", "q-two-discount": "two-discount"}
+
+
+def _return_json(res, method: str, args: argparse.Namespace) -> dict:
+    """``learned.discounted_return``: the exact return of the learned policy for the
+    learner's own reward and discount (:func:`synth.qlearning.own_return`)."""
+    out = res.to_json()
+    del out["kind"]
+    out["reward"] = RETURN_REWARD[method]
+    out["gamma"] = args.gamma
+    if method in ("algorithm1", "q-rabin"):
+        out.update(w_good=args.w_good, w_bad=args.w_bad)
+    elif method == "q-limit-reach":
+        out["zeta"] = args.zeta
+    else:
+        out["gamma_b"] = args.gamma_b
+    return out
 
 
 def compute(args: argparse.Namespace, console: Console | None = None) -> dict:
@@ -369,14 +400,21 @@ def _outcome(args: argparse.Namespace, console: Console) -> Outcome:
         lines = ([note] if note else []) + [
             f"product: {out['product']['states']} states, automaton {out['automaton']['states']} "
             f"states / {out['automaton']['pairs']} pair(s); Pmax = {out['pmax']:.6g}"]
-        if out["pair"] is None:
+        if out["automaton"]["pairs"] == 0:
             lines.append("the automaton has no Rabin pair: no run satisfies the formula, nothing "
                          "to learn")
         else:
-            lines.append(f"learned (pair {out['pair']}): {lr['steps']} steps in {lr['seconds']:.2f} s "
+            which = (f"pair {out['pair']}" if out["pair"] is not None else
+                     f"committing to pair(s) {', '.join(map(str, out.get('commits_to', [])))}")
+            lines.append(f"learned ({which}): {lr['steps']} steps in {lr['seconds']:.2f} s "
                          f"({lr['steps_per_second']:.0f} steps/s), seed {args.seed}")
         lines.append(f"certified probability {lr['certified_probability']:.6g}"
                      f"{' (probability one)' if lr['probability_one'] else ''}; certificate re-checked")
+        ret = lr.get("discounted_return")
+        if ret is not None:
+            value = "infinite" if ret["infinite"] else f"{ret['value']:.10g}"
+            lines.append(f"discounted return of the learned policy ({ret['reward']} reward, "
+                         f"gamma {ret['gamma']:g}): {value}")
         if args.policy_out and not failed and args.policy_out != "-":
             lines.append(f"learned policy written to {args.policy_out}")
         return "\n".join(lines) + "\n"
