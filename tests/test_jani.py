@@ -227,7 +227,7 @@ def _prop_cases():
 
 #: the property kinds of index.json that ltlmdp checks; the others must be named as not
 #: supported, per property
-SUPPORTED_KINDS = {"prob-reach"}
+SUPPORTED_KINDS = {"prob-reach", "exp-reward", "prob-reach-reward-bounded"}
 
 
 @pytest.mark.parametrize("inst,prop,ref,kind", _prop_cases())
@@ -531,19 +531,43 @@ def test_unsupported_property_kinds_are_named():
     init = {"op": "initial"}
     pf = properties_of(_props_doc(
         {"op": "filter", "fun": "values", "states": init, "values": {
-            "op": "Emin", "exp": "r", "accumulate": ["steps"], "reach": "goal"}},
+            "op": "Emin", "exp": "r", "accumulate": ["steps"], "step-instant": 3}},
         {"op": "filter", "fun": "values", "states": init, "values": {
             "op": "Pmax", "exp": {"op": "U", "left": True, "right": "goal",
                                   "time-bounds": {"upper": 2}}}},
         {"op": "filter", "fun": "values", "states": init, "values": {
             "op": "Pmax", "exp": {"op": "U", "left": True, "right": "goal", "reward-bounds": [
-                {"exp": "r", "accumulate": ["steps"], "bounds": {"upper": 3}}]}}},
-        {"op": "filter", "fun": "values", "states": init, "values": {"op": "Smax", "exp": "goal"}},
+                {"exp": "r", "accumulate": ["steps"], "bounds": {"upper": 3, "lower": 1}}]}}},
+        {"op": "filter", "fun": "values", "states": init, "values": {
+            "op": "Emax", "exp": {"op": "*", "left": 2, "right": "r"}, "accumulate": ["steps"],
+            "reach": "goal"}},
     ), source="m.jani")
     whats = [p.expr.what for p in pf.properties]
-    assert whats == ["rewards (R)", "time-bounded operators (time-bounds)",
-                     "reward-bounded operators (reward-bounds)", "steady-state probabilities (S)"]
-    assert pf.properties[0].text.startswith('R{"r"}min=? [ F "goal" ]')
+    assert whats == ["expected rewards at a step instant", "time-bounded operators (time-bounds)",
+                     'a reward interval (both "lower" and "upper")',
+                     "an expected value of an expression other than a transient numeric variable "
+                     "(a reward structure)"]
+
+
+def test_expected_values_and_long_run_averages_are_prisms_reward_operators():
+    from ltlmdp.jani.properties import properties_of
+
+    init = {"op": "initial"}
+    pf = properties_of(_props_doc(
+        {"op": "filter", "fun": "values", "states": init, "values": {
+            "op": "Emin", "exp": "r", "accumulate": ["steps"], "reach": "goal"}},
+        {"op": "filter", "fun": "values", "states": init, "values": {
+            "op": "Emax", "exp": "r", "accumulate": ["steps", "exit"]}},
+        {"op": "filter", "fun": "values", "states": init, "values": {"op": "Smax", "exp": "goal"}},
+        {"op": "filter", "fun": "values", "states": init, "values": {
+            "op": "Smin", "exp": "r", "accumulate": ["steps"]}},
+        {"op": "filter", "fun": "values", "states": init, "values": {
+            "op": "Pmax", "exp": {"op": "F", "exp": "goal", "reward-bounds": [
+                {"exp": "r", "accumulate": ["steps"], "bounds": {"upper": "K"}}]}}},
+    ), source="m.jani")
+    assert [p.text for p in pf.properties] == [
+        'R{"r"}min=? [ F "goal" ]', 'R{"r"}max=? [ C ]', 'LRAmax=? [ "goal" ]', 'R{"r"}min=? [ S ]',
+        'Pmax=? [ F^{rew{"r"}<=K} "goal" ]']
 
 
 def test_a_property_naming_an_unknown_identifier_is_an_error():

@@ -16,10 +16,21 @@ PRISM property file, with the same output:
 - identifiers: the model's global variables, its constants, and its transient Boolean
   variables as labels.
 
+- ``Emin``/``Emax`` of a transient numeric variable (the reward structure of that name):
+  PRISM's ``R{"exp"}min=? [ F reach ]``, or the total reward ``[ C ]`` without
+  ``reach``; ``accumulate`` must take every part the variable has (``"steps"``: its
+  values on edges, PRISM's action rewards; ``"exit"``: its values in locations, state
+  rewards);
+- ``Smin``/``Smax``: the long-run probability of a state formula (Storm's ``LRAmin=?``)
+  or the long-run average of a reward variable (``R{"exp"}min=? [ S ]``).
+
+- ``reward-bounds`` of one transient variable on ``F`` or ``U``, one end (``upper`` or
+  ``lower``): Storm's ``F^{rew{"r"}<=d}`` / ``>=d``.
+
 Kinds not supported are kept as :class:`~ltlmdp.prism.ast.Unsupported`, named per
-property: expected rewards (``Emin``/``Emax``: PRISM's ``R``), steady-state
-probabilities (``Smin``/``Smax``), ``time-bounds`` and ``reward-bounds``, path
-quantifiers (``∃``, ``∀`` around a path formula).
+property: expected rewards at instants (``step-instant``, ``time-instant``,
+``reward-instants``) or of other expressions, ``time-bounds``, reward intervals and
+several reward bounds, path quantifiers (``∃``, ``∀`` around a path formula).
 """
 
 from __future__ import annotations
@@ -76,6 +87,7 @@ def properties_of(doc: Any, *, source: str = "<jani>") -> PropertyFile:
                     numeric_transients.add(v["name"])
             else:
                 names[v["name"]] = "var"
+    parts = _reward_parts(doc, numeric_transients)
     raw = doc.get("properties", [])
     if not isinstance(raw, list):
         raise JaniError("properties: expected a list of properties", source=source)
@@ -95,7 +107,8 @@ def properties_of(doc: Any, *, source: str = "<jani>") -> PropertyFile:
             raise JaniError(f"{at}: missing field 'expression' (expected an expression)",
                             source=source)
         try:
-            e = _Translator(names, numeric_transients, source).top(p["expression"], f"{at}.expression")
+            e = _Translator(names, numeric_transients, source, parts).top(p["expression"],
+                                                                           f"{at}.expression")
             text = str(e)
         except _Unsupported as exc:
             e = ast.Unsupported(exc.what, "double")
@@ -106,11 +119,39 @@ def properties_of(doc: Any, *, source: str = "<jani>") -> PropertyFile:
     return PropertyFile(source, (), (), (), tuple(out), "")
 
 
+def _reward_parts(doc: dict, numeric: set[str]) -> dict[str, tuple[bool, bool]]:
+    """Per transient numeric variable: is it assigned on an edge or a destination (a
+    reward of the step), and given a value in a location (a reward of the state)?"""
+    steps: set[str] = set()
+    exits: set[str] = set()
+
+    def refs(assignments) -> list[str]:
+        return [a["ref"] for a in assignments or [] if isinstance(a, dict)
+                and isinstance(a.get("ref"), str)]
+
+    for aut in doc.get("automata", []) or []:
+        if not isinstance(aut, dict):
+            continue
+        for loc in aut.get("locations", []) or []:
+            if isinstance(loc, dict):
+                exits.update(refs(loc.get("transient-values")))
+        for edge in aut.get("edges", []) or []:
+            if not isinstance(edge, dict):
+                continue
+            steps.update(refs(edge.get("assignments")))
+            for d in edge.get("destinations", []) or []:
+                if isinstance(d, dict):
+                    steps.update(refs(d.get("assignments")))
+    return {v: (v in steps, v in exits) for v in numeric}
+
+
 class _Translator:
-    def __init__(self, names: Mapping[str, str], numeric: set[str], source: str) -> None:
+    def __init__(self, names: Mapping[str, str], numeric: set[str], source: str,
+                 parts: Mapping[str, tuple[bool, bool]] | None = None) -> None:
         self.names = names
         self.numeric = numeric
         self.source = source
+        self.parts = parts or {}    # transient variable -> (assigned on edges, in locations)
 
     def fail(self, message: str, at: str) -> JaniError:
         return JaniError(f"{at}: {message}", source=self.source)
@@ -155,14 +196,16 @@ class _Translator:
         if op in ("Pmin", "Pmax"):
             return ast.ProbOp("min=?" if op == "Pmin" else "max=?", None, arg("exp", self.path))
         if op in ("Emin", "Emax"):
-            rew, reach = x.get("exp"), x.get("reach")
-            text = None
-            if isinstance(rew, str) and reach is not None:
-                text = (f'R{{"{rew}"}}{op[1:]}=? [ F {self.top(reach, f"{at}.reach")} ] '
-                        f'(JANI: accumulate {",".join(map(str, x.get("accumulate", [])))})')
-            raise _Unsupported("rewards (R)", text)
+            return self.expected(x, at, "min=?" if op == "Emin" else "max=?")
         if op in ("Smin", "Smax"):
-            raise _Unsupported("steady-state probabilities (S)")
+            query = "min=?" if op == "Smin" else "max=?"
+            exp = x.get("exp")
+            if isinstance(exp, str) and exp in self.numeric:   # a long-run average reward
+                self.reward_parts(exp, x.get("accumulate", ["steps", "exit"]), f"{at}.accumulate")
+                return ast.RewardOp(query, None, ast.RewardPath("S"), ast.LabelRef(exp))
+            if "exp" not in x:
+                raise self.fail("missing field 'exp' of operator " + repr(op), at)
+            return ast.LongRunOp(query, None, self.top(exp, f"{at}.exp"), op="LRA")
         if op in ("∃", "∀"):
             raise _Unsupported(f"the path quantifier {'E' if op == '∃' else 'A'}")
         if op in ("U", "F", "G", "W", "R", "X"):
@@ -178,19 +221,56 @@ class _Translator:
             return None
         return None
 
+    def expected(self, x: dict, at: str, query: str) -> ast.Expr:
+        """``Emin``/``Emax``: PRISM's ``R{"exp"}min=?`` of ``F reach`` (or of the total
+        reward ``C`` without ``reach``), the reward structure of the transient variable
+        *exp*."""
+        rew = x.get("exp")
+        for key, what in (("step-instant", "expected rewards at a step instant"),
+                          ("time-instant", "expected rewards at a time instant"),
+                          ("reward-instants", "expected rewards at reward instants")):
+            if key in x:
+                raise _Unsupported(what)
+        if not (isinstance(rew, str) and rew in self.numeric):
+            raise _Unsupported("an expected value of an expression other than a transient "
+                               "numeric variable (a reward structure)")
+        self.reward_parts(rew, x.get("accumulate"), f"{at}.accumulate")
+        if "reach" in x:
+            return ast.RewardOp(query, None, ast.RewardPath("F", self.top(x["reach"], f"{at}.reach")),
+                                ast.LabelRef(rew))
+        return ast.RewardOp(query, None, ast.RewardPath("C"), ast.LabelRef(rew))
+
+    def reward_parts(self, rew: str, accumulate: Any, at: str) -> None:
+        """Check that *accumulate* takes every part the variable *rew* has: its values on
+        edges (``"steps"``: PRISM's action rewards) and in locations (``"exit"``: its state
+        rewards); the reward structure of *rew* has both, so one left out cannot be told
+        apart."""
+        if not isinstance(accumulate, list) or not accumulate or any(
+                a not in ("steps", "exit", "time") for a in accumulate):
+            raise self.fail('expected a non-empty list of "steps", "exit" or "time"', at)
+        steps, exits = self.parts.get(rew, (False, False))
+        if (steps and "steps" not in accumulate) or (exits and "exit" not in accumulate):
+            left = "steps" if steps and "steps" not in accumulate else "exit"
+            raise _Unsupported(f"rewards accumulated without {left!r} of the variable {rew!r}, "
+                               f"which has such values")
+
     def path(self, j: Any, at: str) -> ast.Expr:
         """A path formula: ``U``, ``W``, ``F``, ``G``, ``X`` over state formulas."""
         if not isinstance(j, dict) or j.get("op") not in ("U", "W", "F", "G", "X", "R"):
             return self.top(j, at)          # a state formula as a path formula
         op = j["op"]
         for key, what in (("time-bounds", "time-bounded operators (time-bounds)"),
-                          ("reward-bounds", "reward-bounded operators (reward-bounds)"),
                           ("reward-instants", "reward instants")):
             if key in j:
                 raise _Unsupported(what)
         bound = None
         if "step-bounds" in j:
             bound = self.step_bound(j["step-bounds"], f"{at}.step-bounds")
+        if "reward-bounds" in j:
+            if bound is not None or op not in ("F", "U"):
+                raise _Unsupported("reward-bounded operators (reward-bounds) beside step bounds "
+                                   "or on an operator other than F and U")
+            bound = self.reward_bound(j["reward-bounds"], f"{at}.reward-bounds")
         if op in ("F", "G", "X"):
             if "exp" not in j:
                 raise self.fail(f"missing field 'exp' of operator {op!r}", at)
@@ -200,6 +280,32 @@ class _Translator:
                 raise self.fail(f"missing field {key!r} of operator {op!r}", at)
         return ast.Temporal(op, (self.path(j["left"], f"{at}.left"),
                                  self.path(j["right"], f"{at}.right")), bound)
+
+    def reward_bound(self, bounds: Any, at: str) -> ast.TimeBound:
+        """One bound on the reward of a transient variable: Storm's ``F^{rew{"r"}<=d}``
+        (upper) or ``>=d`` (lower); several bounds, or both ends, are not supported."""
+        if not isinstance(bounds, list) or len(bounds) != 1 or not isinstance(bounds[0], dict):
+            raise _Unsupported("reward-bounded operators (reward-bounds) with several bounds")
+        rb = bounds[0]
+        rew = rb.get("exp")
+        if not (isinstance(rew, str) and rew in self.numeric):
+            raise _Unsupported("a reward bound on an expression other than a transient numeric "
+                               "variable")
+        self.reward_parts(rew, rb.get("accumulate"), f"{at}[0].accumulate")
+        b = rb.get("bounds")
+        if not isinstance(b, dict):
+            raise self.fail("expected an object with \"lower\" or \"upper\"", f"{at}[0].bounds")
+        lo, hi = b.get("lower"), b.get("upper")
+        if (lo is None) == (hi is None):
+            raise _Unsupported("a reward interval (both \"lower\" and \"upper\")" if lo is not None
+                               else "a reward bound without \"lower\" or \"upper\"")
+        if hi is not None:
+            rel = "<" if b.get("upper-exclusive") else "<="
+            value = self.top(hi, f"{at}[0].bounds.upper")
+        else:
+            rel = ">" if b.get("lower-exclusive") else ">="
+            value = self.top(lo, f"{at}[0].bounds.lower")
+        return ast.TimeBound(rel, value, reward=ast.LabelRef(rew), rewarded=True)
 
     def step_bound(self, b: Any, at: str) -> ast.TimeBound:
         if not isinstance(b, dict):
