@@ -37,13 +37,15 @@ from ltlmdp.errors import InconsistencyError
 from ltlmdp.mdp import MDP
 from ltlmdp.product import Product
 
-from checker.graph import MECDecomposition, attractor_distance, can_reach, mec_decomposition
+from checker.graph import (MECDecomposition, attractor_distance, can_reach, mec_decomposition,
+                           sccs_within)
 from checker.reach import ReachResult, _closer_choice, _solve, max_reachability
 
 __all__ = [
     "MaxProbResult",
     "AcceptingECs",
     "accepting_ecs",
+    "exists_accepting_path",
     "max_reachability",
     "max_probability",
     "min_probability",
@@ -95,6 +97,35 @@ def accepting_ecs(product: Product) -> AcceptingECs:
         decs.append(dec)
         accs.append(acc_ids)
     return AcceptingECs(states, pair_of, tuple(decs), tuple(accs))
+
+
+def exists_accepting_path(product: Product) -> np.ndarray:
+    """The product states from which *some* path satisfies the Rabin condition (a graph
+    question: every positive-probability transition of every choice is an edge).
+
+    Such a path ends in a cycle avoiding ``Fin_i`` that meets every ``Inf_i`` mask: a
+    non-trivial strongly connected component of the states outside ``Fin_i`` (two or
+    more states, or one with a self-loop) that meets every mask, reached from the state.
+    This is the existential counterpart of :func:`accepting_ecs`: ``E [ phi ]`` of a PRISM
+    property, and ``A [ phi ]`` as ``!E [ !phi ]``.
+    """
+    mdp = product.mdp
+    n = mdp.n_states
+    src = mdp.transition_state
+    looped = np.zeros(n, dtype=bool)
+    looped[src[mdp.succ == src]] = True
+    cycles = np.zeros(n, dtype=bool)
+    for pair in product.pairs:
+        inside = ~pair.fin
+        n_comp, comp = sccs_within(mdp, inside)      # a label per state of `inside`
+        size = np.bincount(comp, minlength=n_comp)
+        ok = (size >= 2) | (np.bincount(comp, weights=looped[inside], minlength=n_comp) > 0)
+        for m in pair.inf:
+            ok &= np.bincount(comp, weights=m[inside], minlength=n_comp) > 0
+        mask = np.zeros(n, dtype=bool)
+        mask[inside] = ok[comp]
+        cycles |= mask
+    return can_reach(mdp, cycles)
 
 
 @dataclass(frozen=True, eq=False)

@@ -47,7 +47,7 @@ from ltlmdp.errors import InconsistencyError, LtlmdpError
 from ltlmdp.mdp import MDP
 from ltlmdp.prism import ast
 from ltlmdp.prism.props import (PropertyError, Resolved, bound_interval, is_propositional,
-                                path_to_ltl, state_values)
+                                is_state_formula, path_to_ltl, state_values)
 from ltlmdp.product import DEFAULT_PRODUCT_LIMIT
 
 __all__ = ["PropertyResult", "check_properties", "PropertyChecker", "json_number", "INFINITY"]
@@ -204,8 +204,9 @@ class PropertyChecker:
         self.limit = limit
         self.status = status or (lambda text: None)
         self._masks: dict[str, np.ndarray] = {}
+        self._formula_masks: dict[str, np.ndarray] = {}
         self._until: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        self._ltl: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._ltl: dict[tuple, Any] = {}
         self._rewards: dict[tuple, tuple[tuple[np.ndarray, np.ndarray, np.ndarray], str]] = {}
         self._methods: list[str] = []
         self._order: np.ndarray | None = None
@@ -327,6 +328,8 @@ class PropertyChecker:
             return self._reward(e, states)
         if isinstance(e, ast.LongRunOp):
             return self._long_run(e, states)
+        if isinstance(e, ast.PathQuant):
+            return self._quantified(e, states)
         if isinstance(e, ast.FilterOp):
             value, bounds, _ = self._apply_filter(e, self._filter_states(e))
             if isinstance(value, list):
@@ -342,7 +345,8 @@ class PropertyChecker:
         intervals: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
         def leaf(node: ast.Expr) -> ast.Expr:
-            if isinstance(node, (ast.ProbOp, ast.RewardOp, ast.LongRunOp, ast.FilterOp)):
+            if isinstance(node, (ast.ProbOp, ast.RewardOp, ast.LongRunOp, ast.PathQuant,
+                                 ast.FilterOp)):
                 val = self._eval(node, states)
                 name = f"\x02{len(extra)}"
                 typ = "bool" if val.v.dtype == bool else (
@@ -549,11 +553,11 @@ class PropertyChecker:
             path, neg, minimize = path.operand, not neg, not minimize
         if self.model.kind == "dtmc":
             minimize = False
-        if is_propositional(path):
+        if is_state_formula(path):
             self._methods.append("propositional")
             v = self._eval(path, states).v.astype(np.float64)
             out = (v, v.copy(), v.copy())
-        elif isinstance(path, ast.Temporal) and all(is_propositional(x) for x in path.operands):
+        elif isinstance(path, ast.Temporal) and all(is_state_formula(x) for x in path.operands):
             out = self._simple(path, minimize, states)
         else:
             out = self._ltl_path(path, minimize, states)
@@ -563,7 +567,12 @@ class PropertyChecker:
         return out
 
     def _mask(self, e: ast.Expr) -> np.ndarray:
-        return self._eval(e, np.arange(self.model.n_states)).v.astype(bool)
+        """The Boolean state formula *e* at every state (a nested ``P~p``, ``E`` ... is
+        checked at every state once: the label that replaces it in the formula around it)."""
+        key = str(e)
+        if key not in self._formula_masks:
+            self._formula_masks[key] = self._eval(e, np.arange(self.model.n_states)).v.astype(bool)
+        return self._formula_masks[key]
 
     def _simple(self, t: ast.Temporal, minimize: bool, states: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -631,17 +640,10 @@ class PropertyChecker:
         self._until[key] = out
         return out
 
-    def _ltl_path(self, path: ast.Expr, minimize: bool, states: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Any other path formula: LTL, product from *states*, accepting end components."""
+    def _ltl_formula(self, path: ast.Expr, negate: bool):
+        """The LTL formula of *path* (negated with *negate*) and its atoms' masks."""
         from ltlmdp.logic import ast as L
-        from ltlmdp.product import build_product
 
-        from checker.automaton import choose_automaton
-        from checker.maxprob import accepting_ecs
-        from checker.reach import reachability
-
-        self._methods.append("ltl")
         atoms: dict[str, ast.Expr] = {}
 
         def name(e: ast.Expr) -> str:
@@ -650,21 +652,58 @@ class PropertyChecker:
             return key
 
         f = path_to_ltl(path, name)
-        if minimize:
-            f = L.Not(f)
+        return (L.Not(f) if negate else f), atoms
+
+    def _product(self, f, atoms: dict[str, ast.Expr], states: np.ndarray):
+        """The product of the model, from *states* (its first ``len(states)`` states), with
+        the automaton :func:`checker.automaton.choose_automaton` chooses for *f* (as
+        ``ltlmdp check --ltl`` chooses); the atoms are the masks of their state formulas."""
+        from ltlmdp.product import build_product
+
+        from checker.automaton import choose_automaton
+
+        self.status(f"translate {f}")
+        labels = {k: self._mask(e) for k, e in atoms.items()}
+        model = _derived(self.model, labels=labels, initial_states=states)
+        aut = choose_automaton(model, f).automaton
+        self.status(f"product ({model.n_states:,} states x {aut.n_states} automaton states)")
+        prod = build_product(model, aut, limit=self.limit)
+        if not np.array_equal(prod.state_mdp[:len(states)], states):
+            raise InconsistencyError("the product's initial states are not the states asked for")
+        return prod
+
+    def _quantified(self, op: ast.PathQuant, states: np.ndarray) -> _Val:
+        """``E [ phi ]``: some path from the state satisfies *phi*; ``A [ phi ]`` as
+        ``!E [ !phi ]``. A graph question on the product (DTMC or MDP alike: every
+        positive-probability transition of every choice is an edge), for every state asked
+        for (:func:`checker.maxprob.exists_accepting_path`)."""
+        from checker.maxprob import exists_accepting_path
+
+        self._methods.append("graph")
+        universal = op.op == "A"
+        f, atoms = self._ltl_formula(op.path, universal)
+        key = ("E", str(f), states.tobytes())
+        if key not in self._ltl:
+            prod = self._product(f, atoms, states)
+            self.status(f"accepting cycles ({prod.n_states:,} product states)")
+            self._ltl[key] = exists_accepting_path(prod)[:len(states)]
+        some = self._ltl[key]
+        return _Val(~some if universal else some.copy())
+
+    def _ltl_path(self, path: ast.Expr, minimize: bool, states: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Any other path formula: LTL, product from *states*, accepting end components."""
+        from checker.maxprob import accepting_ecs
+        from checker.reach import reachability
+
+        self._methods.append("ltl")
+        f, atoms = self._ltl_formula(path, minimize)
         key = (str(f), self.fair, states.tobytes())
         if key in self._ltl:
             v, lo, hi = self._ltl[key]
         else:
-            self.status(f"translate {f}")
-            labels = {k: self._mask(e) for k, e in atoms.items()}
-            model = _derived(self.model, labels=labels, initial_states=states)
-            aut = choose_automaton(model, f).automaton   # (as ltlmdp check --ltl chooses)
-            self.status(f"product ({model.n_states:,} states x {aut.n_states} automaton states)")
-            prod = build_product(model, aut, limit=self.limit)
+            prod = self._product(f, atoms, states)
             k = len(states)
-            if not np.array_equal(prod.state_mdp[:k], states):
-                raise InconsistencyError("the product's initial states are not the states asked for")
             self.status(f"accepting end components ({prod.n_states:,} product states)")
             acc = fair_accepting_states(prod) if self.fair else accepting_ecs(prod).states
             r = reachability(prod.mdp, acc)

@@ -18,7 +18,7 @@ const int face;
 "six": P=? [ F s=7 & d=face ];
 "soon": P>=0.1 [ F<=3 s=7 ];
 "never": P<=0 [ F s=7 & d=face ];
-E [ F s=7 ];
+E [ F<=3 s=7 ];
 """
 
 
@@ -31,7 +31,8 @@ def test_one_line_per_property_and_the_exit_code(tmp_path):
     assert lines[0].startswith('"six": P=? [ F s=7 & d=face ]  Result: 0.166666666667')
     assert lines[1].startswith('"soon": P>=0.1 [ F<=3 s=7 ]  Result: true')
     assert lines[2].startswith('"never": P<=0 [ F s=7 & d=face ]  Result: false')
-    assert lines[3] == "E [ F s=7 ]  Error: not supported: the path quantifier E"
+    assert lines[3] == ("E [ F<=3 s=7 ]  Error: not supported: the bounded operator F<=3 inside "
+                        "E [ ... ] (PRISM does not support it either)")
     # a property that could not be checked: exit 2 after every result, one line on stderr
     assert rc == 2 and err.strip() == "ltlmdp: 1 of 4 properties could not be checked (1 not supported)"
     # without it: a false Boolean property is a negative verdict (exit 1)
@@ -59,8 +60,9 @@ def test_json_output(tmp_path):
     assert lo <= 1 / 6 <= hi and hi - lo < 1e-9 and six["seconds"] >= 0
     assert soon["kind"] == "P>=0.1" and soon["value"] is True
     assert never["kind"] == "P<=0" and never["value"] is False
-    assert rew == {"name": None, "text": "E [ F s=7 ]",
-                   "error": "not supported: the path quantifier E", "not_supported": True}
+    assert rew == {"name": None, "text": "E [ F<=3 s=7 ]",
+                   "error": "not supported: the bounded operator F<=3 inside E [ ... ] (PRISM "
+                            "does not support it either)", "not_supported": True}
     assert doc["model"]["states"] == 13 and doc["model"]["initial_states"] == 1
 
 

@@ -4,8 +4,8 @@ with a RESULT line, checked by ``ltlmdp check --props`` (:mod:`benchmarks.prism_
 No answer may be wrong; every property in scope -- P operators (``Pmax=?``, ``Pmin=?``,
 ``P=?``, ``P~p``, in filters and expressions) over LTL or step-bounded path formulas,
 rewards (``R``: ``F``, ``C``, ``C<=k``, ``I=k``, long-run ``S``) and steady state
-(``S``) -- must pass; the only ones not supported are those with the path quantifiers
-``E``/``A``. (The long-run ``S`` forms are computed by :mod:`checker.longrun`, of the
+(``S``), the path quantifiers ``E``/``A`` and nested operators -- must pass; the only ones
+not supported are those PRISM does not support either (their RESULT says so). (The long-run ``S`` forms are computed by :mod:`checker.longrun`, of the
 branch ``longrun``; the reward files of ``dtmcs/rewards`` and ``mdps/rewards`` with
 action rewards need the builder of the branch ``builder``: both are needed for this test
 to pass.) The table per folder is printed (``-s``).
@@ -19,7 +19,8 @@ import pytest
 
 from benchmarks.prism_suite import SUITE, run_suite, table
 
-OUT_OF_SCOPE = re.compile(r"\b[EA]\s*\[")
+#: PRISM's own answer for what it does not support (``E [ F[1,2] ... ]``)
+OUT_OF_SCOPE = re.compile(r"not supported", re.I)
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +35,7 @@ def test_no_wrong_answer_and_every_in_scope_property_passes(outcomes):
     assert not wrong, "\n".join(f"{o.folder}/{o.file}:{o.line} {o.text}: expected {o.expected}, "
                                 f"got {o.got}" for o in wrong)
     unsupported = [o for o in outcomes if o.verdict == "not supported"]
-    in_scope_unsupported = [o for o in unsupported if not OUT_OF_SCOPE.search(o.text)]
+    in_scope_unsupported = [o for o in unsupported if not OUT_OF_SCOPE.search(o.expected)]
     assert not in_scope_unsupported, [(o.file, o.line, o.text, o.got) for o in in_scope_unsupported]
     passed = [o for o in outcomes if o.verdict == "passed"]
     assert len(passed) >= 300 and len(passed) + len(unsupported) == len(outcomes)

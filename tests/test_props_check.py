@@ -175,10 +175,11 @@ label "a" = s=3; label "b" = s=2 | s=5;
 
 def test_not_supported_and_nested_operators():
     dice = read_prism(example_path("dice.pm"))
-    res = results(dice, 'P=? [ F P>0.5 [ F s=7 ] ]; E [ F s=7 ]; P=? [ F s=7 ]; '
+    res = results(dice, 'P=? [ F P>0.5 [ F s=7 ] ]; E [ F<=3 s=7 ]; P=? [ F s=7 ]; '
                         'R=? [ F s=7 ]')
-    assert [r.not_supported for r in res] == [True, True, False, False]
-    assert "P operator inside a path formula" in res[0].error and "quantifier E" in res[1].error
+    assert [r.not_supported for r in res] == [False, True, False, False]
+    assert res[0].value == pytest.approx(1.0)      # P>0.5 [ F s=7 ] holds everywhere
+    assert "bounded operator F<=3 inside E" in res[1].error   # as in PRISM
     assert res[2].value == pytest.approx(1.0)
     assert res[3].value == pytest.approx(11 / 3)   # rewards: tests/test_rewards.py
 

@@ -119,9 +119,10 @@ def test_property_operators_and_filters():
     assert isinstance(e, ast.Binary) and isinstance(e.right, ast.ProbOp)
     assert one("P max=? [ F x=1 ]").query == "max=?"
     assert one("P<=0.1 [ F x=1 ]").query == "<="
-    for text, what in [('E [ F "a" ]', "quantifier E"), ('A [ G "a" ]', "quantifier A")]:
+    for text, op in [('E [ F "a" ]', "E"), ('A [ G "a" ]', "A"), ('E[ (G E[ F s=4 ]) => (F s=4) ]', "E")]:
         node = one(text)
-        assert isinstance(node, ast.Unsupported) and what in node.what
+        assert isinstance(node, ast.PathQuant) and node.op == op
+        assert one(str(node)) == node
     # R and S are operators of their own (tests/test_props_rewards.py)
     assert isinstance(one('R{"r"}max=? [ F "a" ]'), ast.RewardOp)
     assert isinstance(one("S=? [ x=1 ]"), ast.LongRunOp)

@@ -13,9 +13,10 @@ Property files add :class:`Temporal` (``X F G U W R`` with an optional step or r
 :class:`TimeBound`), :class:`ProbOp` (``P=?``, ``Pmax=?``, ``P>=p`` ... around a path
 formula), :class:`RewardOp` (``R{"r"}max=?``, ``R>=r``, Storm's ``Tmin=?`` ... around a
 :class:`RewardPath`: ``F phi``, ``C``, ``C<=k``, ``I=k``, ``S``, the discounted forms),
-:class:`LongRunOp` (``S=? [ phi ]``, Storm's ``LRAmax=? [ phi ]``), :class:`FilterOp`
-(``filter(op, prop, states)``) and :class:`Unsupported` (``E``, ``A``: parsed, kept as
-their text).
+:class:`LongRunOp` (``S=? [ phi ]``, Storm's ``LRAmax=? [ phi ]``), :class:`PathQuant`
+(the path quantifiers ``E [ phi ]`` and ``A [ phi ]``), :class:`FilterOp`
+(``filter(op, prop, states)``) and :class:`Unsupported` (parsed, not checked: a
+multi-objective query, kept as its text).
 
 Declarations: :class:`ModelFile` holds the model type, :class:`Constant`,
 :class:`Formula`, :class:`Label`, global :class:`Variable` declarations,
@@ -31,8 +32,8 @@ from typing import NamedTuple, Union
 
 __all__ = [
     "Pos", "Expr", "Literal", "Ident", "LabelRef", "Unary", "Binary", "Ite", "Call",
-    "TimeBound", "Temporal", "ProbOp", "RewardOp", "RewardPath", "LongRunOp", "FilterOp",
-    "Unsupported",
+    "TimeBound", "Temporal", "ProbOp", "RewardOp", "RewardPath", "LongRunOp", "PathQuant",
+    "FilterOp", "Unsupported",
     "FUNCTIONS", "BINARY_OPS", "INT_MIN", "INT_MAX", "INT_RANGE", "Constant", "Formula", "Label", "Variable", "Assignment",
     "Update", "Command", "Module", "RenamedModule", "RewardItem", "RewardStruct", "ModelFile",
     "identifiers", "substitute", "walk", "children", "rebuild",
@@ -268,6 +269,16 @@ class LongRunOp(Expr):
 
 
 @dataclass(frozen=True)
+class PathQuant(Expr):
+    """A path quantifier around a path formula: *op* ``"E"`` (some path from the state
+    satisfies it) or ``"A"`` (every path does)."""
+
+    op: str
+    path: Expr
+    pos: Pos | None = _pos()
+
+
+@dataclass(frozen=True)
 class FilterOp(Expr):
     """``filter(op, operand, states)`` (*states* None: every state). *invisible*: not
     written as such (``{states}`` inside a ``P[...]``, or the default filter PRISM adds)."""
@@ -281,7 +292,7 @@ class FilterOp(Expr):
 
 @dataclass(frozen=True)
 class Unsupported(Expr):
-    """A property operator that is parsed but not checked (``R``, ``S``, ``E``, ``A``):
+    """A property operator that is parsed but not checked (a multi-objective query):
     *what* names it, *type* is the type of its value (``"double"`` or ``"bool"``)."""
 
     what: str
@@ -360,6 +371,8 @@ def _show(e: Expr) -> str:
         return e.op
     if isinstance(e, LongRunOp):
         return f"{_head(e.op, e.query, e.bound)} [ {_show(e.operand)} ]"
+    if isinstance(e, PathQuant):
+        return f"{e.op} [ {_show(e.path)} ]"
     if isinstance(e, FilterOp):
         rest = "" if e.states is None else f", {_show(e.states)}"
         return f"filter({e.op}, {_show(e.operand)}{rest})"
@@ -396,6 +409,8 @@ def children(e: Expr) -> tuple[Expr, ...]:
         return tuple(x for x in (e.target, e.steps, e.discount) if x is not None)
     if isinstance(e, LongRunOp):
         return (e.operand,) if e.bound is None else (e.operand, e.bound)
+    if isinstance(e, PathQuant):
+        return (e.path,)
     if isinstance(e, FilterOp):
         return (e.operand,) if e.states is None else (e.operand, e.states)
     return ()
@@ -445,6 +460,8 @@ def rebuild(e: Expr, kids: tuple[Expr, ...]) -> Expr:
                              if getattr(e, f) is not None})
     if isinstance(e, LongRunOp):
         return replace(e, operand=kids[0], bound=kids[1] if e.bound is not None else None)
+    if isinstance(e, PathQuant):
+        return PathQuant(e.op, kids[0], e.pos)
     if isinstance(e, FilterOp):
         return FilterOp(e.op, kids[0], kids[1] if e.states is not None else None, e.invisible, e.pos)
     return e

@@ -17,8 +17,8 @@ what is supported: ``docs/properties.md``):
   (:mod:`~ltlmdp.prism.props.values`)
 - :func:`terminal_for` -- the states the properties have decided, left unexpanded by the
   builder (:mod:`~ltlmdp.prism.props.terminal`)
-- :func:`is_propositional`, :func:`bound_interval` -- what the checker asks of a resolved
-  property
+- :func:`is_propositional`, :func:`is_state_formula`, :func:`bound_interval` -- what the
+  checker asks of a resolved property
 - :class:`PropertyError` -- one property that cannot be checked
 """
 
@@ -28,9 +28,9 @@ from ltlmdp.prism.props.parse import (FILTER_OPS, Property, PropertyFile, parse_
                                       read_properties, write_parser_tables)
 from ltlmdp.prism.props.resolve import Resolved, bound_interval, resolve
 from ltlmdp.prism.props.terminal import terminal_for
-from ltlmdp.prism.props.typecheck import is_propositional
+from ltlmdp.prism.props.typecheck import is_propositional, is_state_formula
 from ltlmdp.prism.props.values import state_values
 
 __all__ = ["Property", "PropertyFile", "Resolved", "parse_properties", "read_properties",
-           "resolve", "path_to_ltl", "is_propositional", "write_parser_tables", "FILTER_OPS",
+           "resolve", "path_to_ltl", "is_propositional", "is_state_formula", "write_parser_tables", "FILTER_OPS",
            "EXPANSION_LIMIT", "PropertyError", "state_values", "bound_interval", "terminal_for"]

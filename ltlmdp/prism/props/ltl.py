@@ -2,7 +2,7 @@
 ``--ltl`` (:mod:`ltlmdp.logic.ast`).
 
 - :func:`path_to_ltl` -- a resolved path formula to an LTL formula (its atoms are the
-  maximal propositional subformulas; step bounds expanded into nested ``X``)
+  maximal state subformulas; step bounds expanded into nested ``X``)
 - :data:`EXPANSION_LIMIT` -- how deep that expansion may nest
 
 A new temporal operator that LTL can express gets its translation in :func:`path_to_ltl`;
@@ -15,7 +15,7 @@ from __future__ import annotations
 from ltlmdp.prism import ast
 from ltlmdp.errors import PropertyError
 from ltlmdp.prism.props.resolve import bound_interval
-from ltlmdp.prism.props.typecheck import is_propositional
+from ltlmdp.prism.props.typecheck import is_state_formula
 
 __all__ = ["path_to_ltl", "EXPANSION_LIMIT"]
 
@@ -29,7 +29,8 @@ EXPANSION_LIMIT = 100
 def path_to_ltl(path: ast.Expr, atom_name=str, *, limit: int = EXPANSION_LIMIT):
     """The LTL formula (:mod:`ltlmdp.logic.ast`) of a prepared path formula.
 
-    Atoms are the maximal propositional subformulas, named ``atom_name(expr)``
+    Atoms are the maximal state subformulas (nested ``P``, ``E``, ... included), named
+    ``atom_name(expr)``
     (``true``/``false`` become the constants). A step-bounded operator becomes nested
     ``X``: ``a U[0,k] b`` is ``b | (a & X(a U[0,k-1] b))``, ``a U[l,u] b`` with ``l > 0``
     is ``a & X(a U[l-1,u-1] b)``; ``F``, ``G``, ``W`` and ``R`` through ``U`` as PRISM
@@ -41,7 +42,7 @@ def path_to_ltl(path: ast.Expr, atom_name=str, *, limit: int = EXPANSION_LIMIT):
     depth = [0]
 
     def conv(e: ast.Expr):
-        if not isinstance(e, ast.Temporal) and is_propositional(e):
+        if is_state_formula(e):
             if isinstance(e, ast.Literal) and isinstance(e.value, bool):
                 return L.TRUE if e.value else L.FALSE
             return L.Atom(atom_name(e))

@@ -254,14 +254,11 @@ class _PropsToAst(_ToAst):
         return ast.Unsupported("multi-objective queries (multi with several objectives)",
                                "double", _p(tok))
 
-    def _unsupported(what, typ):  # noqa: N805
-        def rule(self, items):
-            return ast.Unsupported(what, typ, _p(items))
-        return rule
+    def exists_op(self, items):
+        return ast.PathQuant("E", items[1], _p(items[0]))
 
-    exists_op = _unsupported("the path quantifier E", "bool")
-    forall_op = _unsupported("the path quantifier A", "bool")
-    del _unsupported
+    def forall_op(self, items):
+        return ast.PathQuant("A", items[1], _p(items[0]))
 
     @lark.v_args(meta=True)
     def property(self, meta, items):

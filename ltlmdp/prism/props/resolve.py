@@ -8,8 +8,10 @@
 
 A new operator is prepared here (its bounds evaluated and checked as :func:`_prepare`
 does for ``P``'s, ``R``'s and ``S``'s), named for output in :func:`_kind`, and, if the
-checker cannot evaluate it yet where it stands (a ``P`` nested inside a path formula,
-say), refused in :func:`_prepare_path` as not supported. Reward structures are named
+checker cannot evaluate it yet where it stands (a filter nested inside a path formula,
+say), refused in :func:`_prepare_path` as not supported. A state operator nested in a
+path formula (``P``, ``R``, ``S``, ``E``, ``A``, alone or inside an expression) is
+prepared as any state formula. Reward structures are named
 by :meth:`~ltlmdp.prism.props.scope.Scope.reward_structure`: a prepared ``R`` operator
 or reward bound holds the structure's name as a :class:`~ltlmdp.prism.ast.LabelRef`.
 """
@@ -25,7 +27,7 @@ from ltlmdp.prism.compile import EvalError, fold
 from ltlmdp.errors import PropertyError
 from ltlmdp.prism.props.parse import FILTER_OPS, Property, PropertyFile
 from ltlmdp.prism.props.scope import Scope
-from ltlmdp.prism.props.typecheck import is_propositional, type_of
+from ltlmdp.prism.props.typecheck import is_propositional, is_state_formula, path_nodes, type_of
 
 __all__ = ["Resolved", "resolve", "bound_interval"]
 
@@ -61,7 +63,7 @@ def _single_valued(e: ast.Expr) -> bool:
     if isinstance(e, ast.Literal):
         return True
     if isinstance(e, (ast.Ident, ast.LabelRef, ast.ProbOp, ast.RewardOp, ast.LongRunOp,
-                      ast.Unsupported, ast.Temporal)):
+                      ast.PathQuant, ast.Unsupported, ast.Temporal)):
         return False
     kids = ast.children(e)
     return bool(kids) and all(_single_valued(k) for k in kids)
@@ -82,8 +84,10 @@ def _kind(e: ast.Expr) -> str:
         return f"{e.op}{e.query}{str(e.bound).replace(' ', '')}"
     if isinstance(e, ast.FilterOp):
         return f"filter({e.op})"
+    if isinstance(e, ast.PathQuant):
+        return e.op
     if isinstance(e, ast.Unsupported):
-        return {"the path quantifier E": "E", "the path quantifier A": "A"}.get(e.what, e.what)
+        return e.what
     return "expression"
 
 
@@ -178,6 +182,14 @@ def _prepare(e: ast.Expr, scope: Scope) -> ast.Expr:
                                     "[0, 1]")
             bound = ast.Literal(v, e.bound.pos)
         return ast.LongRunOp(e.query, bound, _prepare(e.operand, scope), e.op, e.pos)
+    if isinstance(e, ast.PathQuant):
+        for n in path_nodes(e.path):
+            if isinstance(n, ast.Temporal) and n.bound is not None:
+                # as PRISM: neither its CTL nor its LTL checker takes bounded operators
+                raise PropertyError(f"not supported: the bounded operator {n.op}{n.bound} inside "
+                                    f"{e.op} [ ... ] (PRISM does not support it either)",
+                                    not_supported=True)
+        return ast.PathQuant(e.op, _prepare_path(e.path, scope), e.pos)
     if isinstance(e, ast.Temporal):
         raise PropertyError("a temporal operator outside P[...]")
     if is_propositional(e):
@@ -207,7 +219,7 @@ def _prepare_reward_path(p: ast.RewardPath, scope: Scope, where: str) -> ast.Rew
     formula, which may hold operators of its own), its step bound an int literal and
     its discount factor a float literal in (0, 1)."""
     if p.op == "F":
-        if _bare_temporal(p.target):
+        if not is_state_formula(p.target):
             raise PropertyError(f"{where} [ F ... ] of a path formula (co-safe LTL rewards): only "
                                 "F of a state formula is supported", not_supported=True)
         return ast.RewardPath("F", target=_prepare(p.target, scope), pos=p.pos)
@@ -228,23 +240,13 @@ def _prepare_reward_path(p: ast.RewardPath, scope: Scope, where: str) -> ast.Rew
     return ast.RewardPath(p.op, None, steps, discount, p.pos)
 
 
-def _bare_temporal(e: ast.Expr) -> bool:
-    """Whether *e* has a temporal operator outside the operators nested in it (then it is
-    a path formula, not a state formula)."""
-    if isinstance(e, ast.Temporal):
-        return True
-    if isinstance(e, (ast.ProbOp, ast.RewardOp, ast.LongRunOp, ast.FilterOp)):
-        return False
-    return any(_bare_temporal(k) for k in ast.children(e))
-
-
 def _reward_bounds_alone(path: ast.Expr) -> None:
     """A reward-bounded ``F`` or ``U`` may be the whole path formula (or its negation),
     nothing else (Storm's scope): refused as not supported elsewhere."""
     top = path
     while isinstance(top, ast.Unary) and top.op == "!":
         top = top.operand
-    for n in ast.walk(path):
+    for n in path_nodes(path):
         if isinstance(n, ast.Temporal) and n.bound is not None and n.bound.rewarded:
             if n.op not in ("F", "U"):
                 raise PropertyError(f"a reward bound on {n.op} (only F and U take one)",
@@ -307,13 +309,13 @@ def _prepare_path(e: ast.Expr, scope: Scope) -> ast.Expr:
             return fold(e, scope.var_types)
         except EvalError as exc:
             raise PropertyError(exc.message) from None
-    if isinstance(e, ast.ProbOp):
-        raise PropertyError("a P operator inside a path formula", not_supported=True)
-    if isinstance(e, (ast.RewardOp, ast.LongRunOp)):
-        raise PropertyError(f"an {e.op} operator inside a path formula", not_supported=True)
     if isinstance(e, (ast.FilterOp, ast.Unsupported)):
         what = e.what if isinstance(e, ast.Unsupported) else "a filter"
         raise PropertyError(f"{what} inside a path formula", not_supported=True)
+    if is_state_formula(e):
+        # P, R, S, E, A nested (alone or in an expression): a state formula, checked at every
+        # state before the path formula around it and turned into a label there
+        return _prepare(e, scope)
     if isinstance(e, ast.Unary) and e.op == "!" or isinstance(e, ast.Binary) and e.op in (
             "&", "|", "=>", "<=>"):
         return ast.rebuild(e, tuple(_prepare_path(k, scope) for k in ast.children(e)))

@@ -1,8 +1,9 @@
 """The types of properties: state formulas that may hold property operators, and the path
 formulas inside ``P[...]``.
 
-- :func:`is_propositional` -- a state formula without property operators (an atom of a
-  path formula)
+- :func:`is_propositional` -- a state formula without property operators
+- :func:`is_state_formula` -- a formula without temporal operators outside the property
+  operators nested in it (an atom of a path formula)
 - :func:`type_of` -- the type (``"bool"``, ``"int"``, ``"double"``, ``"range"``) of a
   property or of a state formula inside one
 - :func:`check_path` -- every state formula of a path formula is Boolean, step bounds
@@ -21,17 +22,48 @@ from collections.abc import Mapping
 from ltlmdp.prism import ast
 from ltlmdp.prism.compile import ExprTypeError, typecheck
 
-__all__ = ["is_propositional", "type_of", "check_path", "PROPERTY_NODES"]
+__all__ = ["is_propositional", "is_state_formula", "path_nodes", "type_of", "check_path", "PROPERTY_NODES",
+           "STATE_OPERATORS"]
 
 #: the nodes of property operators (none of them is a plain expression)
-PROPERTY_NODES = (ast.ProbOp, ast.RewardOp, ast.RewardPath, ast.LongRunOp, ast.FilterOp,
-                  ast.Unsupported, ast.Temporal)
+PROPERTY_NODES = (ast.ProbOp, ast.RewardOp, ast.RewardPath, ast.LongRunOp, ast.PathQuant,
+                  ast.FilterOp, ast.Unsupported, ast.Temporal)
+
+#: the operators that make a state formula of a path formula (a temporal operator inside
+#: one of them is not one of the path formula around it)
+STATE_OPERATORS = (ast.ProbOp, ast.RewardOp, ast.LongRunOp, ast.PathQuant, ast.FilterOp,
+                   ast.Unsupported)
 
 
 def is_propositional(e: ast.Expr) -> bool:
     """Whether *e* is a state formula without property operators (no P, filter, R, ...,
     no temporal operator): an atom of a path formula."""
     return not any(isinstance(n, PROPERTY_NODES) for n in ast.walk(e))
+
+
+def is_state_formula(e: ast.Expr) -> bool:
+    """Whether *e* is a state formula: no temporal operator outside the property operators
+    nested in it (``x=1 & P>0.5 [ F "a" ]`` is one, ``F x=1`` and ``x=1 & (F y=1)`` are
+    not). A state formula inside a path formula is one of its atoms."""
+    stack = [e]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, ast.Temporal):
+            return False
+        if not isinstance(node, STATE_OPERATORS):
+            stack.extend(ast.children(node))
+    return True
+
+
+def path_nodes(e: ast.Expr):
+    """The nodes of the path formula *e*, parents first, without those inside the state
+    operators nested in it (which are themselves yielded)."""
+    stack = [e]
+    while stack:
+        node = stack.pop()
+        yield node
+        if not isinstance(node, STATE_OPERATORS):
+            stack.extend(reversed(ast.children(node)))
 
 
 def type_of(e: ast.Expr, var_types: Mapping[str, str], fail) -> str:
@@ -63,6 +95,9 @@ def type_of(e: ast.Expr, var_types: Mapping[str, str], fail) -> str:
         return "double" if e.bound is None else "bool"
     if isinstance(e, ast.Unsupported):
         return e.type
+    if isinstance(e, ast.PathQuant):
+        check_path(e.path, var_types, fail)
+        return "bool"
     if isinstance(e, ast.FilterOp):
         inner = type_of(e.operand, var_types, fail)
         if e.states is not None and type_of(e.states, var_types, fail) != "bool":
@@ -142,6 +177,10 @@ def check_path(e: ast.Expr, var_types: Mapping[str, str], fail) -> None:
             check_path(x, var_types, fail)
         return
     if type_of(e, var_types, fail) != "bool":
+        if isinstance(e, (ast.ProbOp, ast.RewardOp, ast.LongRunOp)):
+            raise fail(f"{str(e)!r} inside a path formula asks for a value, but the path formula "
+                       f"needs a truth value: give the nested {e.op} operator a bound (as in "
+                       f"{e.op}>=0.5 [ ... ]) or compare it ({e.op}=? [ ... ] > 0.5)", e.pos)
         raise fail(f"{str(e)!r} in a path formula must be a Boolean state formula, but it is a "
                    "number", e.pos)
 
