@@ -543,7 +543,13 @@ class PropertyChecker:
         else:
             minimize = False     # P<=p and P=? (a DTMC: min and max agree)
         v, lo, hi = self._path(op.path, minimize, states)
-        return _compared("P", op.query, op.bound, v, lo, hi, states, "probability")
+        return _compared("P", op.query, op.bound, v, lo, hi, states, "probability",
+                         self._state_name)
+
+    def _state_name(self, s: int) -> str:
+        """``state 3`` and, if known, its valuation (``state 3 [s=1 & d=0]``)."""
+        val = self.model.valuations
+        return f"state {s}" if val is None else f"state {s} {val.text(s)}"
 
     def _path(self, path: ast.Expr, minimize: bool, states: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -718,10 +724,12 @@ class PropertyChecker:
 
 
 def _compared(word: str, rel: str, bound: ast.Expr | None, v: np.ndarray, lo: np.ndarray,
-              hi: np.ndarray, states: np.ndarray, what: str) -> _Val:
+              hi: np.ndarray, states: np.ndarray, what: str,
+              state_name: Callable[[int], str] = lambda s: f"state {s}") -> _Val:
     """The values, or with a *bound* (``P>=p``, ``R<r``, ...: *word* is the operator,
     *rel* the relation) whether each holds, decided from the sound bounds (``inf``
-    included); bounds that do not decide it are the property's error."""
+    included); bounds that do not decide it are the property's error, naming the first
+    such state (*state_name*) when there are several."""
     if bound is None:
         return _Val(v, lo, hi)
     p = float(bound.value)  # type: ignore[attr-defined]
@@ -730,7 +738,7 @@ def _compared(word: str, rel: str, bound: ast.Expr | None, v: np.ndarray, lo: np
     undecided = ~(holds | fails)
     if undecided.any():
         i = int(np.flatnonzero(undecided)[0])
-        where = "" if len(states) == 1 else f" at state {int(states[i])}"
+        where = "" if len(states) == 1 else f" at {state_name(int(states[i]))}"
         raise PropertyError(f"{word}{rel}{p!r}: the {what}{where} is {v[i]:.17g} within its "
                             f"bounds [{lo[i]:.17g}, {hi[i]:.17g}], which do not decide the "
                             "comparison (exact arithmetic would be needed)")

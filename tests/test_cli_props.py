@@ -127,3 +127,21 @@ def test_selecting_an_unknown_name(tmp_path):
     f.write_text(PROPS)
     rc, out, err = run_cli(["check", DICE, "--props", str(f), "--const", "face=1", "--property", "sixx"])
     assert rc == 2 and out == "" and "no property named 'sixx'; did you mean 'six'?" in err
+
+
+def test_a_nested_query_is_one_line_and_exit_2():
+    rc, out, err = run_cli(["check", DICE, "--prop", "P=? [ F P=? [ F s=7 ] ]"])
+    assert rc == 2 and out == ""
+    assert err.count("\n") == 1 and err.startswith("ltlmdp: --prop:1:9: 'P=? [ F s = 7 ]' inside "
+                                                   "a path formula asks for a value"), err
+
+
+def test_nested_operators_and_path_quantifiers_from_the_command_line(tmp_path):
+    f = tmp_path / "nested.props"
+    f.write_text('filter(count, E [ G s<7 ], true);\nP=? [ G P>0 [ F d=6 ] ];\n')
+    rc, out, err = run_cli(["check", DICE, "--json", "--props", str(f)])
+    assert rc == 0, err
+    count, g = json.loads(out)["properties"]
+    # a cycle avoiding s=7: from s=0, 1, 3 (1 <-> 3) and 2, 6 (2 <-> 6)
+    assert count["value"] == 5 and count["method"] == ["graph"]
+    assert g["value"] == pytest.approx(1 / 6) and g["method"] == ["reachability"]

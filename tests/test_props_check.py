@@ -450,3 +450,75 @@ def test_absorbing_returns_the_model_when_its_states_are_absorbing_already(monke
     assert copy is not m and copy.n_choices == m.n_choices
     assert np.array_equal(copy.succ, m.succ) and np.array_equal(copy.prob, m.prob)
     assert np.allclose(max_reachability(copy, mask).values, [1.0, 1.0, 1.0, 0.0])
+
+
+# ------------------------------------------------- E, A and nested operators
+def test_path_quantifiers_on_prism_s_nonprobabilistic_tests_as_dtmc_and_as_mdp(bench_data):
+    """PRISM's lec17dtmc.pm.nonprob.props against its RESULT lines, on the DTMC and on the
+    same model as an MDP (PRISM runs the file with -mdp too): E and A are graph questions,
+    the same for both."""
+    from dataclasses import replace
+
+    from benchmarks.prism_suite import SUITE, expected_results
+    from ltlmdp.prism.props import read_properties
+
+    folder = SUITE / "dtmcs" / "ltl"
+    dtmc = read_prism(folder / "lec17dtmc.pm")
+    mdp = replace(dtmc, kind="mdp")
+    props = folder / "lec17dtmc.pm.nonprob.props"
+    pf = read_properties(props)
+    exps = expected_results(props.read_text(), [p.pos.line for p in pf.properties])
+    checked = 0
+    for model in (dtmc, mdp):
+        for p, es, r in zip(pf.properties, exps, check_properties(model, resolve(pf, model))):
+            (e,) = es
+            if e.kind == "error":
+                assert r.not_supported and "not supported" in e.text, (p.text, r.error)
+                continue
+            assert r.error is None and r.value is e.value, (model.kind, p.text, r.error, r.value)
+            checked += 1
+    assert checked == 2 * 67
+
+
+def test_nested_comparison_that_the_bounds_cannot_decide_names_the_state():
+    dice = read_prism(example_path("dice.pm"))
+    # P [ F s=7 & d=6 ] is 1/6 at the initial state: its bounds straddle 1/6
+    (r,) = results(dice, 'P>=0.5 [ F (P>=1/6 [ F s=7 & d=6 ]) ]')
+    assert not r.not_supported and "at state 0 [s=0 & d=0]" in r.error
+    assert "do not decide" in r.error
+    # one that they do decide (PRISM's close_bounds.prism: 0.16666 < 1/6)
+    assert value(dice, 'P>=0.5 [ F (P>=0.16666 [ F s=7 & d=6 ]) ]') is True
+    assert value(dice, 'filter(count, P>=0.16666 [ F s=7 & d=6 ], true)') == \
+        value(dice, 'filter(count, P>0 [ F s=7 & d=6 ] & P>=0.16666 [ F d=6 ], true)')
+
+
+def test_a_nested_query_inside_a_path_formula_is_bad_input():
+    from ltlmdp.errors import PrismError
+
+    dice = read_prism(example_path("dice.pm"))
+    for text, word in [("P=? [ F P=? [ F s=7 ] ]", "P"), ('P=? [ G R=? [ F s=7 ] ]', "R"),
+                       ("E [ F Pmax=? [ F s=7 ] ]", "P")]:
+        with pytest.raises(PrismError, match=f"needs a truth value: give the nested {word} "):
+            resolve(parse_properties(text), dice)
+    # compared with a number, a query is a truth value (> 0.2 at s=2: 1/3, s=6: 2/3 and
+    # s=7 & d=6; s=2 is reached from s=0 with probability 1/2)
+    assert value(dice, "P=? [ F (P=? [ F s=7 & d=6 ] > 0.2) ]") == pytest.approx(1 / 2)
+
+
+def test_nested_operators_bottom_up_on_the_dice():
+    """Hand-checked: d=6 can still be thrown from s=0, 2, 6 (and holds at s=7 & d=6)."""
+    dice = read_prism(example_path("dice.pm"))
+    six = value(dice, 'filter(printall, P>0 [ F d=6 ], true)')
+    val = dice.valuations
+    assert [s for s, v in six if v] == [s for s in range(dice.n_states)
+                                        if val.of(s)["s"] in (0, 2, 6)
+                                        or (val.of(s)["s"] == 7 and val.of(s)["d"] == 6)]
+    # G of the nested operator: the run must never leave those states (0 -> 2 with 1/2,
+    # then 2 -> 6 -> 2 ... until d=6: 1/3 from s=2)
+    g = value(dice, 'P=? [ G P>0 [ F d=6 ] ]')
+    assert g == pytest.approx(1 / 6)
+    assert value(dice, 'P=? [ P>0 [ F d=6 ] U d=6 ]') == pytest.approx(1 / 6)
+    # E/A inside P and P inside E/A
+    assert value(dice, 'P=? [ F A [ G d=6 ] ]') == pytest.approx(1 / 6)
+    assert value(dice, 'E [ G P>0 [ F d=6 ] ]') is True
+    assert value(dice, 'A [ F P>=1 [ G d=6 ] ]') is False

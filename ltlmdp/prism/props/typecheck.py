@@ -178,9 +178,10 @@ def check_path(e: ast.Expr, var_types: Mapping[str, str], fail) -> None:
         return
     if type_of(e, var_types, fail) != "bool":
         if isinstance(e, (ast.ProbOp, ast.RewardOp, ast.LongRunOp)):
-            raise fail(f"{str(e)!r} inside a path formula asks for a value, but the path formula "
-                       f"needs a truth value: give the nested {e.op} operator a bound (as in "
-                       f"{e.op}>=0.5 [ ... ]) or compare it ({e.op}=? [ ... ] > 0.5)", e.pos)
+            word = "P" if isinstance(e, ast.ProbOp) else e.op
+            raise fail(f"{str(e)!r} inside a path formula asks for a value, but a path formula "
+                       f"needs a truth value: give the nested {word} operator a bound (as in "
+                       f"{word}>=0.5 [ ... ]) or compare it ({word}=? [ ... ] > 0.5)", e.pos)
         raise fail(f"{str(e)!r} in a path formula must be a Boolean state formula, but it is a "
                    "number", e.pos)
 
