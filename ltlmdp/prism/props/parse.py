@@ -30,6 +30,7 @@ from ltlmdp import _lark
 from ltlmdp.errors import PrismError
 from ltlmdp.prism import ast
 from ltlmdp.prism.parser import GRAMMAR, _Fail, _located, _p, _syntax_error, _ToAst, error_at
+from ltlmdp.prism.props.storm_syntax import storm_hint
 from ltlmdp.util import did_you_mean, read_input_text
 
 __all__ = ["Property", "PropertyFile", "parse_properties", "read_properties",
@@ -269,6 +270,26 @@ class _PropsToAst(_ToAst):
         return items
 
 
+def _failure_offset(exc: Exception) -> int | None:
+    """Where in the text a parse failed (None: at its end)."""
+    if isinstance(exc, lark.exceptions.UnexpectedToken) and exc.token.type != "$END":
+        return exc.token.start_pos
+    if isinstance(exc, lark.exceptions.UnexpectedCharacters):
+        return exc.pos_in_stream
+    return None
+
+
+def _fails_at(text: str) -> int | None:
+    """None if *text* parses as a property file, else where it fails (its length: at the
+    end)."""
+    try:
+        _parser().parse(text, start="properties")
+    except lark.exceptions.LarkError as exc:
+        at = _failure_offset(exc)
+        return len(text) if at is None else at
+    return None
+
+
 _COMMENT = re.compile(r"//[^\n]*|/\*.*?\*/", re.S)
 
 
@@ -306,7 +327,13 @@ def parse_properties(text: str, *, source: str = "<properties>") -> PropertyFile
             raise _located(exc.orig_exc, text, source) from None
         raise
     except lark.exceptions.LarkError as exc:
-        raise _syntax_error(exc, text, source, "property file") from None
+        err = _syntax_error(exc, text, source, "property file")
+        at = _failure_offset(exc)
+        hint = None if at is None else storm_hint(text, at, _fails_at)
+        if hint is not None:
+            err = PrismError(f"{err.message}; {hint}", source=source, line=err.line,
+                             column=err.column, detail=err.detail)
+        raise err from None
     if not isinstance(items, list):
         items = [items]
     consts, formulas, labels, props = [], [], [], []
