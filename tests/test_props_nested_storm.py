@@ -3,8 +3,9 @@ every state of random PRISM programs (:func:`prism_gen.random_program`).
 
 - Nested operators: ``P`` (with a bound) inside ``F``, ``G``, ``U``, ``X`` and LTL path
   formulas, and inside each other, on DTMCs (``P=?``) and MDPs (``Pmax=?``, ``Pmin=?``,
-  ``P~p``), compared with Storm's exact engine state by state (states matched by their
-  valuations). The bounds are chosen away from the probabilities these programs have
+  ``P~p``); ``R~r`` inside ``P``, ``P~p`` inside ``R``; compared with Storm's
+  exact engine state by state (states matched by their valuations). (``S`` nested is not
+  here: the long-run engine is another branch's.) The bounds are chosen away from the probabilities these programs have
   (their fractions have small denominators), so that each comparison is decided.
 - ``E [ phi ]`` and ``A [ phi ]``: some path (every path) satisfies ``phi``. Storm has no
   path quantifiers; the oracle is its maximal probability of ``phi`` on the model with
@@ -15,6 +16,7 @@ every state of random PRISM programs (:func:`prism_gen.random_program`).
 from __future__ import annotations
 
 import json
+import math
 from fractions import Fraction
 
 import numpy as np
@@ -50,10 +52,18 @@ def _nested(q: str) -> list[str]:
             f'P{q} [ (F P<0.2345 [ F "l3" ]) & (G F "l1") ]']
 
 
-def _storm_program(tmp_path, seed):
+def _nested_rewards(q: str) -> list[str]:
+    """Reward operators nested in P and P nested in R (structures of ``rewards=True``)."""
+    return [f'P{q} [ F (R{{"mixed"}}>=1.2345 [ F "l1" ] & "l2") ]',
+            f'R{{"st"}}{q} [ F P>=0.5123 [ G "l2" ] ]',
+            f'P{q} [ G R{{"act"}}<2.3456 [ C<=2 ] ]',
+            f'P{q} [ "l3" U (R{{"st"}}<=0.8765 [ I=1 ] | R{{"act"}}>0.4321 [ F "l1" ]) ]']
+
+
+def _storm_program(tmp_path, seed, rewards=False):
     import stormpy
 
-    gen = random_program(seed)
+    gen = random_program(seed, rewards=rewards)
     path = tmp_path / f"p{seed}.{'pm' if gen.dtmc else 'nm'}"
     path.write_text(gen.storm_text)
     prog = stormpy.parse_prism_program(str(path))
@@ -119,16 +129,17 @@ def _storm_at_every_state(stormpy, model, prop, env=None) -> list:
     return out
 
 
-def nested_cross_check(tmp_path, seed):
+def nested_cross_check(tmp_path, seed, rewards=False):
     stormpy = pytest.importorskip("stormpy")
-    gen, prog, ours = _storm_program(tmp_path, seed)
+    gen, prog, ours = _storm_program(tmp_path, seed, rewards)
     options = stormpy.BuilderOptions(build_full=True)
     options.set_build_state_valuations()
+    options.set_build_all_reward_models()
     smodel = stormpy.build_model[stormpy.Rational](prog, options=options)
     assert smodel.nr_states == ours.n_states, gen.text
     index = _storm_index(smodel, ours)
     qs = ["=?"] if gen.dtmc else ["max=?", "min=?"]
-    texts = [t for q in qs for t in _nested(q)]
+    texts = [t for q in qs for t in (_nested_rewards if rewards else _nested)(q)]
     texts = list(dict.fromkeys(texts))
     for text, values in zip(texts, _ours_at_every_state(ours, texts)):
         ref = _storm_at_every_state(stormpy, smodel, stormpy.parse_properties(text, prog)[0],
@@ -137,9 +148,12 @@ def nested_cross_check(tmp_path, seed):
             r = ref[int(index[s])]
             if isinstance(v, bool):
                 assert v is r, (text, s, v, gen.text)
+            elif str(r) in ("inf", "Infinity"):
+                assert v == math.inf, (text, s, v, gen.text)
             else:
                 r = Fraction(str(r))
-                assert abs(Fraction(v) - r) <= Fraction(1, 10**9), (text, s, v, float(r), gen.text)
+                assert abs(Fraction(v) - r) <= Fraction(1, 10**9) * max(1, abs(r)), (
+                    text, s, v, float(r), gen.text)
 
 
 def _path_mdp(stormpy, ours, tmp_path):
@@ -193,6 +207,17 @@ def test_nested_operators_agree_with_storm_at_every_state(tmp_path, seed):
 @pytest.mark.parametrize("seed", SEEDS)
 def test_path_quantifiers_agree_with_storm_on_the_path_mdp(tmp_path, seed):
     quantifier_cross_check(tmp_path, seed)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_nested_reward_operators_agree_with_storm_at_every_state(tmp_path, seed):
+    nested_cross_check(tmp_path, seed, rewards=True)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", MORE_SEEDS)
+def test_many_nested_reward_operators_agree_with_storm(tmp_path, seed):
+    nested_cross_check(tmp_path, seed, rewards=True)
 
 
 @pytest.mark.slow
