@@ -35,13 +35,20 @@ STORM_ONLY = [
     ('!F "l1" & "l2"', 'write !(F "l1" & "l2")'),
     ('"l1" & F "l2" U "l3"', 'put the temporal operator in parentheses: "l1" & (F "l2")'),
     ('G ("l1" | F "l2")', 'put the temporal operator in parentheses: "l1" | (F "l2")'),
+    ('"l1" | F ("l2")', 'put the temporal operator in parentheses: "l1" | (F ("l2"))'),
+    ('GF("l1")', "'GF' is not an operator, write G F(\"l1\")"),
+    ('!F("l1")', 'write !(F("l1"))'),
+    ('"l1" | F<=3 "l2"', 'put the temporal operator in parentheses: "l1" | (F<=3 "l2")'),
+    ('!F[1,3] "l1" U "l2"', 'write !(F[1,3] "l1")'),
+    ('"l1" | X "l2" U<=2 "l3"', 'put the temporal operator in parentheses: "l1" | (X "l2")'),
 ]
 #: read by both, the same way
 BOTH = ['F "l1" U "l2"', 'X "l1" U "l2"', 'G "l1" U "l2"', 'F "l1" & "l2"', '!"l1" U "l2"',
         '"l1" | "l2" U "l3"', 'F<=3 "l1" & "l2"', '"l1" U<=2 "l2" & "l3"', 'X !"l1" & "l2"',
         'G F "l1" & "l2"', '"l1" U F "l2"', '"l1" U X "l2"', '(F "l1") & (G "l2")']
 #: rejected by both (no hint)
-NEITHER = ['"l1" U "l2" U "l3"', '"l1" => F "l2"', '"l1" ? F "l2" : "l3"']
+NEITHER = ['"l1" U "l2" U "l3"', '"l1" => F "l2"', '"l1" ? F "l2" : "l3"', '!G<=3 "l1"',
+           '"l1" | G[1,3] "l2"']
 
 
 def _error(text: str) -> str:

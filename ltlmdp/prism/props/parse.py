@@ -270,8 +270,21 @@ class _PropsToAst(_ToAst):
         return items
 
 
-def _failure_offset(exc: Exception) -> int | None:
-    """Where in the text a parse failed (None: at its end)."""
+#: the message of a call of a function that is a temporal operator word (``F("a")``)
+_CALL = re.compile(r"unknown function '([XFG]+)'")
+
+
+def _failure_offset(exc: Exception, text: str) -> int | None:
+    """Where in *text* parsing failed: the token not expected, or the end of the name
+    of a function called ``F``, ``GF``, ... (Storm's ``F("a")``); None: elsewhere."""
+    if isinstance(exc, lark.exceptions.VisitError) and isinstance(exc.orig_exc, _Fail):
+        m = _CALL.match(str(exc.orig_exc))
+        pos = exc.orig_exc.pos
+        if m is None or pos is None:
+            return None
+        lines = text.split("\n")
+        start = sum(len(x) + 1 for x in lines[:pos.line - 1]) + pos.column - 1
+        return start + len(m.group(1)) if text.startswith(m.group(1), start) else None
     if isinstance(exc, lark.exceptions.UnexpectedToken) and exc.token.type != "$END":
         return exc.token.start_pos
     if isinstance(exc, lark.exceptions.UnexpectedCharacters):
@@ -280,14 +293,23 @@ def _failure_offset(exc: Exception) -> int | None:
 
 
 def _fails_at(text: str) -> int | None:
-    """None if *text* parses as a property file, else where it fails (its length: at the
-    end)."""
+    """None if *text* parses as a property file, else where it fails (its length when
+    not known)."""
     try:
-        _parser().parse(text, start="properties")
-    except lark.exceptions.LarkError as exc:
-        at = _failure_offset(exc)
+        _PropsToAst().transform(_parser().parse(text, start="properties"))
+    except (lark.exceptions.VisitError, lark.exceptions.LarkError) as exc:
+        at = _failure_offset(exc, text)
         return len(text) if at is None else at
     return None
+
+
+def _with_storm_hint(err: PrismError, text: str, at: int | None) -> PrismError:
+    """*err*, with how to write the property for PRISM where Storm's grammar reads it."""
+    hint = None if at is None else storm_hint(text, at, _fails_at)
+    if hint is None:
+        return err
+    return PrismError(f"{err.message}; {hint}", source=err.source, line=err.line,
+                      column=err.column, detail=err.detail)
 
 
 _COMMENT = re.compile(r"//[^\n]*|/\*.*?\*/", re.S)
@@ -324,16 +346,12 @@ def parse_properties(text: str, *, source: str = "<properties>") -> PropertyFile
         items = _PropsToAst().transform(_parser().parse(text, start="properties"))
     except lark.exceptions.VisitError as exc:
         if isinstance(exc.orig_exc, _Fail):
-            raise _located(exc.orig_exc, text, source) from None
+            raise _with_storm_hint(_located(exc.orig_exc, text, source), text,
+                                   _failure_offset(exc, text)) from None
         raise
     except lark.exceptions.LarkError as exc:
-        err = _syntax_error(exc, text, source, "property file")
-        at = _failure_offset(exc)
-        hint = None if at is None else storm_hint(text, at, _fails_at)
-        if hint is not None:
-            err = PrismError(f"{err.message}; {hint}", source=source, line=err.line,
-                             column=err.column, detail=err.detail)
-        raise err from None
+        raise _with_storm_hint(_syntax_error(exc, text, source, "property file"), text,
+                               _failure_offset(exc, text)) from None
     if not isinstance(items, list):
         items = [items]
     consts, formulas, labels, props = [], [], [], []

@@ -18,7 +18,9 @@ from collections.abc import Callable
 __all__ = ["storm_hint"]
 
 #: a temporal operator word, or several glued together (Storm's ``XX``, ``GF``, ``FGX``)
-_WORD = re.compile(r"(?<![A-Za-z0-9_\"])([XFG]+)\s*$")
+_WORD = re.compile(r"(?<![A-Za-z0-9_\"])([XFG]+)(\s*(?:<=|<|>=|>|=)\s*[A-Za-z0-9_.]+|\s*\[[^\]\[]*\])?\s*$")
+#: a step bound after an operator word
+_BOUND = re.compile(r"\s*(<=|<|>=|>|=|\[)")
 #: the Boolean operators after which PRISM needs a temporal formula in parentheses and
 #: Storm does not (Storm has no => or <=> between path formulas: "a" => F "b" is an error
 #: in both)
@@ -66,6 +68,8 @@ def _fix(text: str, pos: int) -> tuple[str, str] | None:
     if m is None:
         return None
     word, start = m.group(1), m.start(1)
+    if word[-1] != "F" and _BOUND.match(text, m.end(1)):
+        return None          # Storm bounds F only (G<=k, G[a,b], X<=k are errors there)
     if len(word) == 1 and not (_BINARY.search(text[:start]) or text[:start].rstrip().endswith("!")):
         return None
     end = _operand_end(text, start)
@@ -105,7 +109,8 @@ def _operand_end(text: str, start: int) -> int:
         elif c in _CLOSE:
             if depth == 0:
                 return i
-            depth -= 1
+            if c in ")]}":
+                depth -= 1
         elif depth == 0 and c in "UWR" and (i == 0 or not (text[i - 1].isalnum() or text[i - 1] == "_")) \
                 and (i + 1 >= n or not (text[i + 1].isalnum() or text[i + 1] == "_")):
             return i
