@@ -181,10 +181,13 @@ def test_reward_type_errors_are_errors_of_the_file(model):
 
 def test_not_supported_reward_forms(model):
     rs = resolved(model, 'R=? [ F x=1 U x=2 ]; Pmax=? [ G F^{rew<=2} x=2 ]; '
-                         'Pmax=? [ X^{rew<=2} x=2 ]; Pmax=? [ F (R=? [ C ] > 1) ]')
+                         'Pmax=? [ X^{rew<=2} x=2 ]')
     assert all(r.not_supported for r in rs), [r.error for r in rs]
-    # a reward operator inside a state formula is fine: it is a state formula itself
+    # a reward operator inside a state formula is fine: it is a state formula itself, also
+    # inside a P operator's path formula (nested operators: tests/test_props_nested_storm.py)
     (r,) = resolved(model, 'Pmax=? [ F R{"st"}max=? [ C<=1 ] > 1 ]')
-    assert r.not_supported   # (a P operator's path formula holds no operator yet)
+    assert r.error is None
+    (r,) = resolved(model, 'Pmax=? [ F (R=? [ C ] > 1) ]')
+    assert r.error is None
     (r,) = resolved(model, 'R{"st"}max=? [ F Pmax=? [ X x=2 ] > 0.5 ]')
     assert r.error is None
