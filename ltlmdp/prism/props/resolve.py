@@ -184,7 +184,7 @@ def _prepare(e: ast.Expr, scope: Scope) -> ast.Expr:
         return ast.LongRunOp(e.query, bound, _prepare(e.operand, scope), e.op, e.pos)
     if isinstance(e, ast.PathQuant):
         for n in path_nodes(e.path):
-            if isinstance(n, ast.Temporal) and n.bound is not None:
+            if isinstance(n, ast.Temporal) and n.bound is not None and n.op != "X":
                 # as PRISM: neither its CTL nor its LTL checker takes bounded operators
                 raise PropertyError(f"not supported: the bounded operator {n.op}{n.bound} inside "
                                     f"{e.op} [ ... ] (PRISM does not support it either)",
