@@ -119,13 +119,19 @@ def _storm_at_every_state(stormpy, model, prop, env=None) -> list:
         if "Invalid item count" not in str(exc):
             raise
     init = model.labeling.get_states("init")
+    was = [init.get(u) for u in range(model.nr_states)]
     out = []
-    for s in range(model.nr_states):
+    try:
+        for s in range(model.nr_states):
+            for u in range(model.nr_states):
+                init.set(u, u == s)
+            model.labeling.set_states("init", init)
+            out += read(stormpy.model_checking(model, prop, environment=env,
+                                               only_initial_states=True), [s])
+    finally:
         for u in range(model.nr_states):
-            init.set(u, u == s)
+            init.set(u, was[u])
         model.labeling.set_states("init", init)
-        out += read(stormpy.model_checking(model, prop, environment=env,
-                                           only_initial_states=True), [s])
     return out
 
 
