@@ -24,6 +24,11 @@ A ``P`` operator is computed, for the states the filter needs, by one of:
   engine and method choice of ``ltlmdp check --ltl``);
   ``Pmin(φ) = 1 - Pmax(¬φ)``.
 
+``E [ φ ]`` and ``A [ φ ]`` are graph questions on the same product
+(:func:`checker.maxprob.exists_accepting_path`; ``A [ φ ] = !E [ !φ ]``). A state
+operator nested in a path formula, or in a state formula, is checked first at every
+state (:meth:`PropertyChecker._mask`) and stands as a label in the formula around it.
+
 ``P=?`` needs a DTMC; on an MDP ``P>=p`` and ``P>p`` compare ``Pmin``, ``P<=p``
 and ``P<p`` compare ``Pmax`` (the bound holds under every scheduler). A comparison
 is decided from the sound bounds of the probability; one that the bounds cannot
@@ -63,7 +68,8 @@ class PropertyResult:
     probability compared, for a Boolean ``P~p`` at one state), None when not known;
     ``error`` says why a property could not be checked (``not_supported``: a
     construct not implemented). ``method`` names how its ``P`` operators were
-    computed (``"reachability"``, ``"bounded"``, ``"ltl"``, ``"propositional"``).
+    computed (``"reachability"``, ``"bounded"``, ``"ltl"``, ``"propositional"``; ``"graph"``
+    for ``E`` and ``A``; the reward routes, :mod:`checker.rewards`).
     """
 
     name: str | None
