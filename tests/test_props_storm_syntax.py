@@ -101,3 +101,14 @@ def test_the_advice_means_what_storm_reads_and_shared_formulas_agree(tmp_path, s
         for s, v in enumerate(values):
             r = Fraction(str(ref[int(index[s])]))
             assert abs(Fraction(v) - r) <= Fraction(1, 10**9), (st, ot, s, v, float(r), gen.text)
+
+
+def test_the_hint_rewrites_only_the_statement_that_failed():
+    text = "".join(f'"p{i}": Pmax=? [ F "a{i % 7}" ];\n' for i in range(2000))
+    text += '"last": P=? [ ' + " & ".join('X "b"' for _ in range(30)) + " ]\n"
+    msg = _error(text)
+    assert msg.startswith("<properties>:2001:") and "(the whole property: P=? [ X \"b\" & (X" in msg
+    parse_properties(re.search(r"\(the whole property: (.*)\)$", msg).group(1))
+    # a statement too long for the rewrite: the plain error
+    long = "P=? [ " + " & ".join('X "b"' for _ in range(1000)) + " ]"
+    assert "Storm" not in _error(long)

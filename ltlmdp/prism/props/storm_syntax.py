@@ -29,21 +29,29 @@ _CLOSE = ")]},;"
 _OPEN = "([{"
 #: how often the rewrite may repeat (one fix per temporal operator of a property)
 _MAX_FIXES = 50
+#: the longest statement that gets a hint (each fix parses it again)
+MAX_STATEMENT = 5000
 
 
 def storm_hint(text: str, pos: int, parses: Callable[[str], int | None]) -> str | None:
     """How to write for PRISM the property text that failed to parse at offset *pos*,
     if Storm's grammar reads it; else None.
 
-    *parses* parses a whole text and returns None when it parses, else the offset of
-    the next failure. The text is rewritten as Storm reads it, one failure at a time
-    (a temporal operator after ``!`` or a Boolean operator is parenthesised up to the
-    end of its operand; glued operators are separated), until it parses.
+    *parses* parses a text and returns None when it parses, else the offset of the next
+    failure. The statement that failed (from the ``;`` before *pos* to the one after) is
+    rewritten as Storm reads it, one failure at a time (a temporal operator after ``!``
+    or a Boolean operator is parenthesised up to the end of its operand; glued operators
+    are separated), until it parses; a statement longer than :data:`MAX_STATEMENT`
+    characters gets no hint.
     """
+    a, b = _statement(text, pos)
+    if b - a > MAX_STATEMENT:
+        return None
+    original = text[a:b]
+    fixed, at = original, pos - a
     first: str | None = None
-    fixed = text
     for _ in range(_MAX_FIXES):
-        step = _fix(fixed, pos)
+        step = _fix(fixed, at)
         if step is None:
             return None
         fixed, advice = step
@@ -51,14 +59,21 @@ def storm_hint(text: str, pos: int, parses: Callable[[str], int | None]) -> str 
         nxt = parses(fixed)
         if nxt is None:
             break
-        pos = nxt
+        at = nxt
     else:
         return None
-    if first is None:
-        return None
-    whole = _property_at(fixed, text)
-    return (f"Storm's grammar reads this, PRISM's does not: {first}"
-            + ("" if whole is None else f" (the whole property: {whole})"))
+    whole = " ".join(re.sub(r'^\s*"[^"\n]*"\s*:', "", fixed).split())
+    return (f"Storm's grammar reads this, PRISM's does not: {first} "
+            f"(the whole property: {whole})")
+
+
+def _statement(text: str, pos: int) -> tuple[int, int]:
+    """The span of the statement holding offset *pos*: from after the ``;`` before it to
+    the ``;`` after it (outside strings and comments: approximately, a ``;`` in a
+    comment ends it early, and the rewritten statement then fails to parse: no hint)."""
+    a = text.rfind(";", 0, pos) + 1
+    b = text.find(";", pos)
+    return a, (len(text) if b < 0 else b)
 
 
 def _fix(text: str, pos: int) -> tuple[str, str] | None:
@@ -137,16 +152,3 @@ def _group_start(text: str, end: int) -> int:
             return i + 1
         i -= 1
     return 0
-
-
-def _property_at(fixed: str, original: str) -> str | None:
-    """The rewritten property (the statement of *fixed* that differs from *original*), or
-    None when it is the one-line advice already."""
-    a = [s.strip() for s in fixed.split(";")]
-    b = [s.strip() for s in original.split(";")]
-    if len(a) != len(b):
-        return None
-    for x, y in zip(a, b):
-        if x != y:
-            return " ".join(x.split())
-    return None
