@@ -403,7 +403,7 @@ class PropertyChecker:
         minimize = self._minimize(word, op.query)
         v, lo, hi = self._reward_vectors(op, minimize and self.model.kind == "mdp")
         return _compared(word, op.query, op.bound, v[states], lo[states], hi[states], states,
-                         "expected reward" if word == "R" else "expected time")
+                         "expected reward" if word == "R" else "expected time", self._state_name)
 
     def _reward_vectors(self, op: ast.RewardOp, minimize: bool
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -476,7 +476,7 @@ class PropertyChecker:
             self._rewards[key] = ((v, lo, hi), "long-run")
         self._methods.append("long-run")
         return _compared(op.op, op.query, op.bound, v[states], lo[states], hi[states], states,
-                         "long-run probability")
+                         "long-run probability", self._state_name)
 
     def _long_run_average(self, state_reward: np.ndarray | None,
                           choice_reward: np.ndarray | None, minimize: bool
@@ -653,7 +653,8 @@ class PropertyChecker:
         return out
 
     def _ltl_formula(self, path: ast.Expr, negate: bool):
-        """The LTL formula of *path* (negated with *negate*) and its atoms' masks."""
+        """The LTL formula of *path* (negated with *negate*) and its atoms: the state
+        formula each atom name stands for."""
         from ltlmdp.logic import ast as L
 
         atoms: dict[str, ast.Expr] = {}
