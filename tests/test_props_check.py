@@ -338,9 +338,14 @@ def test_terminal_states_do_not_change_reachability_values():
         for x, y in zip(a, b):
             assert x.error is None and y.error is None
             assert np.allclose(np.atleast_1d(x.value), np.atleast_1d(y.value), atol=1e-9), gen.text
-    # a property that looks past its targets is built in full
-    pf = parse_properties('Pmax=? [ G F "l1" ]')
-    assert terminal_for(pf)(check(parse_model(random_program(0).text), random_program(0).constants)) is None
+    # a property that looks past its targets is built in full (E, A and nested operators
+    # too: they are checked at states after the targets)
+    prog = check(parse_model(random_program(0).text), random_program(0).constants)
+    assert terminal_for(parse_properties('Pmax=? [ F "l1" ]'))(prog) is not None
+    for text in ['Pmax=? [ G F "l1" ]', 'Pmax=? [ F "l1" ]; E [ F "l1" ]',
+                 'Pmax=? [ F "l1" ]; A [ G "l2" ]', 'Pmax=? [ F P>0.5 [ X "l1" ] ]',
+                 'Pmax=? [ F "l1" & P>=1 [ G "l2" ] ]']:
+        assert terminal_for(parse_properties(text))(prog) is None, text
 
 
 # ----------------------------------------------------------------- Storm
