@@ -18,7 +18,7 @@ const int face;
 "six": P=? [ F s=7 & d=face ];
 "soon": P>=0.1 [ F<=3 s=7 ];
 "never": P<=0 [ F s=7 & d=face ];
-E [ F s=7 ];
+E [ F<=3 s=7 ];
 """
 
 
@@ -31,7 +31,8 @@ def test_one_line_per_property_and_the_exit_code(tmp_path):
     assert lines[0].startswith('"six": P=? [ F s=7 & d=face ]  Result: 0.166666666667')
     assert lines[1].startswith('"soon": P>=0.1 [ F<=3 s=7 ]  Result: true')
     assert lines[2].startswith('"never": P<=0 [ F s=7 & d=face ]  Result: false')
-    assert lines[3] == "E [ F s=7 ]  Error: not supported: the path quantifier E"
+    assert lines[3] == ("E [ F<=3 s=7 ]  Error: not supported: the bounded operator F<=3 inside "
+                        "E [ ... ] (PRISM does not support it either)")
     # a property that could not be checked: exit 2 after every result, one line on stderr
     assert rc == 2 and err.strip() == "ltlmdp: 1 of 4 properties could not be checked (1 not supported)"
     # without it: a false Boolean property is a negative verdict (exit 1)
@@ -59,8 +60,9 @@ def test_json_output(tmp_path):
     assert lo <= 1 / 6 <= hi and hi - lo < 1e-9 and six["seconds"] >= 0
     assert soon["kind"] == "P>=0.1" and soon["value"] is True
     assert never["kind"] == "P<=0" and never["value"] is False
-    assert rew == {"name": None, "text": "E [ F s=7 ]",
-                   "error": "not supported: the path quantifier E", "not_supported": True}
+    assert rew == {"name": None, "text": "E [ F<=3 s=7 ]",
+                   "error": "not supported: the bounded operator F<=3 inside E [ ... ] (PRISM "
+                            "does not support it either)", "not_supported": True}
     assert doc["model"]["states"] == 13 and doc["model"]["initial_states"] == 1
 
 
@@ -125,3 +127,21 @@ def test_selecting_an_unknown_name(tmp_path):
     f.write_text(PROPS)
     rc, out, err = run_cli(["check", DICE, "--props", str(f), "--const", "face=1", "--property", "sixx"])
     assert rc == 2 and out == "" and "no property named 'sixx'; did you mean 'six'?" in err
+
+
+def test_a_nested_query_is_one_line_and_exit_2():
+    rc, out, err = run_cli(["check", DICE, "--prop", "P=? [ F P=? [ F s=7 ] ]"])
+    assert rc == 2 and out == ""
+    assert err.count("\n") == 1 and err.startswith("ltlmdp: --prop:1:9: 'P=? [ F s = 7 ]' inside "
+                                                   "a path formula asks for a value"), err
+
+
+def test_nested_operators_and_path_quantifiers_from_the_command_line(tmp_path):
+    f = tmp_path / "nested.props"
+    f.write_text('filter(count, E [ G s<7 ], true);\nP=? [ G P>0 [ F d=6 ] ];\n')
+    rc, out, err = run_cli(["check", DICE, "--json", "--props", str(f)])
+    assert rc == 0, err
+    count, g = json.loads(out)["properties"]
+    # a cycle avoiding s=7: from s=0, 1, 3 (1 <-> 3) and 2, 6 (2 <-> 6)
+    assert count["value"] == 5 and count["method"] == ["graph"]
+    assert g["value"] == pytest.approx(1 / 6) and g["method"] == ["reachability"]

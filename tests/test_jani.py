@@ -564,10 +564,12 @@ def test_expected_values_and_long_run_averages_are_prisms_reward_operators():
         {"op": "filter", "fun": "values", "states": init, "values": {
             "op": "Pmax", "exp": {"op": "F", "exp": "goal", "reward-bounds": [
                 {"exp": "r", "accumulate": ["steps"], "bounds": {"upper": "K"}}]}}},
+        {"op": "filter", "fun": "∀", "states": init, "values": {
+            "op": "∃", "exp": {"op": "G", "exp": {"op": "F", "exp": "goal"}}}},
     ), source="m.jani")
     assert [p.text for p in pf.properties] == [
         'R{"r"}min=? [ F "goal" ]', 'R{"r"}max=? [ C ]', 'LRAmax=? [ "goal" ]', 'R{"r"}min=? [ S ]',
-        'Pmax=? [ F^{rew{"r"}<=K} "goal" ]']
+        'Pmax=? [ F^{rew{"r"}<=K} "goal" ]', 'filter(forall, E [ G F "goal" ], "init")']
 
 
 def test_a_property_naming_an_unknown_identifier_is_an_error():

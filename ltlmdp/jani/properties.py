@@ -30,7 +30,7 @@ PRISM property file, with the same output:
 Kinds not supported are kept as :class:`~ltlmdp.prism.ast.Unsupported`, named per
 property: expected rewards at instants (``step-instant``, ``time-instant``,
 ``reward-instants``) or of other expressions, ``time-bounds``, reward intervals and
-several reward bounds, path quantifiers (``∃``, ``∀`` around a path formula).
+several reward bounds. The path quantifiers ``∃``/``∀`` are PRISM's ``E``/``A``.
 """
 
 from __future__ import annotations
@@ -207,7 +207,9 @@ class _Translator:
                 raise self.fail("missing field 'exp' of operator " + repr(op), at)
             return ast.LongRunOp(query, None, self.top(exp, f"{at}.exp"), op="LRA")
         if op in ("∃", "∀"):
-            raise _Unsupported(f"the path quantifier {'E' if op == '∃' else 'A'}")
+            if "exp" not in x:
+                raise self.fail(f"missing field 'exp' of operator {op!r}", at)
+            return ast.PathQuant("E" if op == "∃" else "A", self.path(x["exp"], f"{at}.exp"))
         if op in ("U", "F", "G", "W", "R", "X"):
             raise self.fail(f"the path operator {op!r} outside Pmin/Pmax", at)
         if op in _COMPARE:

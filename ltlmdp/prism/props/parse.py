@@ -30,6 +30,7 @@ from ltlmdp import _lark
 from ltlmdp.errors import PrismError
 from ltlmdp.prism import ast
 from ltlmdp.prism.parser import GRAMMAR, _Fail, _located, _p, _syntax_error, _ToAst, error_at
+from ltlmdp.prism.props.storm_syntax import storm_hint
 from ltlmdp.util import did_you_mean, read_input_text
 
 __all__ = ["Property", "PropertyFile", "parse_properties", "read_properties",
@@ -254,14 +255,11 @@ class _PropsToAst(_ToAst):
         return ast.Unsupported("multi-objective queries (multi with several objectives)",
                                "double", _p(tok))
 
-    def _unsupported(what, typ):  # noqa: N805
-        def rule(self, items):
-            return ast.Unsupported(what, typ, _p(items))
-        return rule
+    def exists_op(self, items):
+        return ast.PathQuant("E", items[1], _p(items[0]))
 
-    exists_op = _unsupported("the path quantifier E", "bool")
-    forall_op = _unsupported("the path quantifier A", "bool")
-    del _unsupported
+    def forall_op(self, items):
+        return ast.PathQuant("A", items[1], _p(items[0]))
 
     @lark.v_args(meta=True)
     def property(self, meta, items):
@@ -270,6 +268,48 @@ class _PropsToAst(_ToAst):
 
     def properties(self, items):
         return items
+
+
+#: the message of a call of a function that is a temporal operator word (``F("a")``)
+_CALL = re.compile(r"unknown function '([XFG]+)'")
+
+
+def _failure_offset(exc: Exception, text: str) -> int | None:
+    """Where in *text* parsing failed: the token not expected, or the end of the name
+    of a function called ``F``, ``GF``, ... (Storm's ``F("a")``); None: elsewhere."""
+    if isinstance(exc, lark.exceptions.VisitError) and isinstance(exc.orig_exc, _Fail):
+        m = _CALL.match(str(exc.orig_exc))
+        pos = exc.orig_exc.pos
+        if m is None or pos is None:
+            return None
+        lines = text.split("\n")
+        start = sum(len(x) + 1 for x in lines[:pos.line - 1]) + pos.column - 1
+        return start + len(m.group(1)) if text.startswith(m.group(1), start) else None
+    if isinstance(exc, lark.exceptions.UnexpectedToken) and exc.token.type != "$END":
+        return exc.token.start_pos
+    if isinstance(exc, lark.exceptions.UnexpectedCharacters):
+        return exc.pos_in_stream
+    return None
+
+
+def _fails_at(text: str) -> int | None:
+    """None if *text* parses as a property file, else where it fails (its length when
+    not known)."""
+    try:
+        _PropsToAst().transform(_parser().parse(text, start="properties"))
+    except (lark.exceptions.VisitError, lark.exceptions.LarkError) as exc:
+        at = _failure_offset(exc, text)
+        return len(text) if at is None else at
+    return None
+
+
+def _with_storm_hint(err: PrismError, text: str, at: int | None) -> PrismError:
+    """*err*, with how to write the property for PRISM where Storm's grammar reads it."""
+    hint = None if at is None else storm_hint(text, at, _fails_at)
+    if hint is None:
+        return err
+    return PrismError(f"{err.message}; {hint}", source=err.source, line=err.line,
+                      column=err.column, detail=err.detail)
 
 
 _COMMENT = re.compile(r"//[^\n]*|/\*.*?\*/", re.S)
@@ -306,10 +346,12 @@ def parse_properties(text: str, *, source: str = "<properties>") -> PropertyFile
         items = _PropsToAst().transform(_parser().parse(text, start="properties"))
     except lark.exceptions.VisitError as exc:
         if isinstance(exc.orig_exc, _Fail):
-            raise _located(exc.orig_exc, text, source) from None
+            raise _with_storm_hint(_located(exc.orig_exc, text, source), text,
+                                   _failure_offset(exc, text)) from None
         raise
     except lark.exceptions.LarkError as exc:
-        raise _syntax_error(exc, text, source, "property file") from None
+        raise _with_storm_hint(_syntax_error(exc, text, source, "property file"), text,
+                               _failure_offset(exc, text)) from None
     if not isinstance(items, list):
         items = [items]
     consts, formulas, labels, props = [], [], [], []
