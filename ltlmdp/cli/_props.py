@@ -30,8 +30,10 @@ __all__ = ["add_arguments", "wants_properties", "check_options", "outcome"]
 def add_arguments(p: argparse.ArgumentParser, source: argparse._MutuallyExclusiveGroup) -> None:
     """``--prop``/``--props`` (in the group of formula sources), ``--property`` and ``--fair``."""
     source.add_argument("--prop", metavar="PROPERTY",
-                        help="one PRISM property, e.g. 'Pmax=? [ F \"goal\" ]' or "
-                             "'P>=0.9 [ !\"crash\" U<=20 \"done\" ]' (docs/properties.md)")
+                        help="one PRISM property, e.g. 'Pmax=? [ F \"goal\" ]', "
+                             "'P>=0.9 [ !\"crash\" U<=20 \"done\" ]', "
+                             "'R{\"time\"}min=? [ F \"done\" ]' or 'E [ G F \"home\" ]' "
+                             "(docs/properties.md)")
     source.add_argument("--props", metavar="FILE",
                         help="a PRISM property file (.props, .pctl; example:NAME for a shipped "
                              "one): constants, labels, formulas and properties, each checked in "
