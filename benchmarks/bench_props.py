@@ -193,17 +193,21 @@ def jani_instances(families=JANI_FAMILIES, max_states: int = 10**6, root: Path |
     return out
 
 
-def jani_prop_instances(max_states: int = MAX_STATES) -> list[PropInstance]:
-    """Every (JANI instance, probabilistic-reachability property with an exact reference) of
+#: the JANI files' property types beside probabilistic reachability (``--kind rewards``)
+JANI_REWARD_KINDS = ("exp-reward", "prob-reach-reward-bounded")
+
+
+def jani_prop_instances(max_states: int = MAX_STATES, kinds=("prob-reach",)) -> list[PropInstance]:
+    """Every (JANI instance, property of a type in *kinds* with an exact reference) of
     :data:`QCOMP_JANI` with at most *max_states* states; the model is its own property file."""
     out = []
     for inst in jani_instances(max_states=max_states):
         index = _index(inst.model.parent / "index.json")
-        reach = {p["name"] for p in index["properties"] if p.get("type") == "prob-reach"}
+        wanted = {p["name"]: p["type"] for p in index["properties"] if p.get("type") in kinds}
         for prop, ref in inst.results:
-            if prop in reach:
+            if prop in wanted:
                 out.append(PropInstance(f"{inst.family} (jani)", inst.model, inst.model,
-                                        inst.constants, prop, ref, inst.states))
+                                        inst.constants, prop, ref, inst.states, wanted[prop]))
     return out
 
 
@@ -371,8 +375,9 @@ def run(args: argparse.Namespace) -> int:
                   if kind in ("all", "reach") else [])
                  + (reward_instances(QUICK_STATES if args.quick else MAX_REWARD_STATES)
                     if kind in ("all", "rewards") else []))
-    if which != "prism" and kind in ("all", "reach"):
-        pool += jani_prop_instances(limit)
+    if which != "prism":
+        pool += jani_prop_instances(limit, ("prob-reach",) * (kind in ("all", "reach"))
+                                    + JANI_REWARD_KINDS * (kind in ("all", "rewards")))
     chosen = [i for i in pool if (not args.only or args.only in i.name)
               and i.states >= getattr(args, "min_states", 0)]
     rounds = args.rounds or (1 if args.quick else 2)
