@@ -60,7 +60,8 @@ def _table(aut) -> tuple:
 @pytest.mark.parametrize("model, formula", CASES)
 def test_the_four_callers_choose_with_one_rule(bench_data, tmp_path, monkeypatch,
                                                model, formula):
-    gym_env = pytest.importorskip("synth.gym_env")   # (gymnasium is optional)
+    pytest.importorskip("gymnasium")   # (optional; our module is imported plainly)
+    from synth import gym_env
     path = _path(bench_data, model)
     m = load_model(path)
     pmax = choose_automaton(m, formula)

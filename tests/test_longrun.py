@@ -24,30 +24,35 @@ def _agree(v, lo, hi, exact):
     assert np.all(lo <= v) and np.all(v <= hi)
 
 
-def _storm_case(tmp_path, seed: int, n_max: int = 11) -> None:
+def _storm_case(tmp_path, seed: int, n_max: int = 11) -> int:
+    """The long-run reward and probability against Storm (max and min on an MDP); returns
+    how many values it compared (2 on a DTMC, 4 on an MDP)."""
     rng = np.random.default_rng(seed)
     dtmc = seed % 3 == 0
     m = random_reward_model(rng, dtmc=dtmc, n=int(rng.integers(3, n_max)))
+    compared = 0
     for minimize in ((False,) if dtmc else (False, True)):
         opt = "" if dtmc else ("min" if minimize else "max")
         exact = storm_values(tmp_path, m, f'R{{"r"}}{opt}=? [ LRA ]')
         _agree(*long_run_average(m.mdp, m.state_reward, m.action_reward, minimize=minimize), exact)
         exact = storm_values(tmp_path, m, f'LRA{opt}=? [ "a" ]')
         _agree(*long_run_average(m.mdp, m.labels["a"].astype(float), None, minimize=minimize), exact)
+        compared += 2
+    return compared
 
 
 @pytest.mark.storm
 @pytest.mark.parametrize("seed", range(30))
 def test_agrees_with_storm(tmp_path, seed):
     pytest.importorskip("stormpy")
-    _storm_case(tmp_path, seed)
+    assert _storm_case(tmp_path, seed) == (2 if seed % 3 == 0 else 4)
 
 
 @pytest.mark.storm
 @pytest.mark.parametrize("seed", range(4))
 def test_agrees_with_storm_on_larger_models(tmp_path, seed):
     pytest.importorskip("stormpy")
-    _storm_case(tmp_path, 500 + seed, n_max=60)
+    assert _storm_case(tmp_path, 500 + seed, n_max=60) == (2 if (500 + seed) % 3 == 0 else 4)
 
 
 @pytest.mark.storm
@@ -55,7 +60,7 @@ def test_agrees_with_storm_on_larger_models(tmp_path, seed):
 @pytest.mark.parametrize("seed", range(30, 400))
 def test_agrees_with_storm_many(tmp_path, seed):
     pytest.importorskip("stormpy")
-    _storm_case(tmp_path, seed, n_max=11 if seed % 2 else 60)
+    assert _storm_case(tmp_path, seed, n_max=11 if seed % 2 else 60) == (2 if seed % 3 == 0 else 4)
 
 
 def test_many_small_end_components_at_once():

@@ -18,21 +18,11 @@ from clirun import run_cli
 from ltlmdp.errors import PrismError
 from ltlmdp.prism import build, check, parse_model
 from ltlmdp.prism.generator import PrismGenerator
+from test_explore import same  # (one comparison of two built models)
 
 
 def program(text: str, consts=None, source: str = "m.prism"):
     return check(parse_model(text, source=source), consts)
-
-
-def same(a, b) -> None:
-    for name in ("row_starts", "indptr", "succ", "prob", "choice_action", "initial_states"):
-        assert np.array_equal(getattr(a, name), getattr(b, name)), name
-    assert a.action_names == b.action_names
-    assert np.array_equal(a.valuations.values, b.valuations.values)
-    assert set(a.labels) == set(b.labels) and all(np.array_equal(a.labels[k], b.labels[k]) for k in a.labels)
-    for d in ("state_rewards", "action_rewards"):
-        ra, rb = getattr(a, d), getattr(b, d)
-        assert set(ra) == set(rb) and all(np.array_equal(ra[k], rb[k]) for k in ra)
 
 
 def storm_sizes(path, consts=""):

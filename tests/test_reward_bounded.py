@@ -44,8 +44,10 @@ def _agree(v, lo, hi, exact, where=None):
     assert np.all(lo <= v) and np.all(v <= hi) and np.all(lo >= 0) and np.all(hi <= 1)
 
 
-def _storm_case(tmp_path, seed: int) -> None:
+def _storm_case(tmp_path, seed: int) -> int:
+    """Checks every relation, max and min, against Storm; returns how many it compared."""
     rng = np.random.default_rng(seed)
+    compared = 0
     m = random_reward_model(rng, dtmc=seed % 3 == 0)
     n = m.mdp.n_states
     a, b = m.labels["a"], m.labels["b"]
@@ -62,10 +64,14 @@ def _storm_case(tmp_path, seed: int) -> None:
                                                     minimize=minimize)
             _agree(v, lo, hi, exact, left | b)
             assert np.all(v[~(left | b)] == 0.0)
+            compared += 1
+    return compared
 
 
-def _unfolded_case(tmp_path, seed: int, big: bool = False) -> None:
+def _unfolded_case(tmp_path, seed: int, big: bool = False) -> int:
+    """As :func:`_storm_case`, against Storm on the unfolded model; returns how many."""
     rng = np.random.default_rng(seed)
+    compared = 0
     if big:   # rewards mostly 0: large components and end components of reward-0 choices
         m = random_reward_model(rng, n=int(rng.integers(20, 50)), dtmc=seed % 4 == 0,
                                 state_values=(0, 0, 0, 0, 1), action_values=(0, 0, 0, 0, 0, 1, 2),
@@ -80,13 +86,15 @@ def _unfolded_case(tmp_path, seed: int, big: bool = False) -> None:
             v, lo, hi = reward_bounded_reachability(m.mdp, a, b, m.choice_reward, k, rel,
                                                     minimize=minimize)
             _agree(v, lo, hi, exact)
+            compared += 1
+    return compared
 
 
 @pytest.mark.storm
 @pytest.mark.parametrize("seed", range(25))
 def test_agrees_with_storms_reward_bounded_until(tmp_path, seed):
     pytest.importorskip("stormpy")
-    _storm_case(tmp_path, seed)
+    assert _storm_case(tmp_path, seed) == 8
 
 
 @pytest.mark.storm
@@ -94,21 +102,21 @@ def test_agrees_with_storms_reward_bounded_until(tmp_path, seed):
 @pytest.mark.parametrize("seed", range(25, 400))
 def test_agrees_with_storms_reward_bounded_until_many(tmp_path, seed):
     pytest.importorskip("stormpy")
-    _storm_case(tmp_path, seed)
+    assert _storm_case(tmp_path, seed) == 8
 
 
 @pytest.mark.storm
 @pytest.mark.parametrize("seed", range(25))
 def test_agrees_with_the_unfolded_model(tmp_path, seed):
     pytest.importorskip("stormpy")
-    _unfolded_case(tmp_path, seed)
+    assert _unfolded_case(tmp_path, seed) == 8
 
 
 @pytest.mark.storm
 @pytest.mark.parametrize("seed", range(6))
 def test_agrees_with_the_unfolded_model_on_large_reward_zero_components(tmp_path, seed):
     pytest.importorskip("stormpy")
-    _unfolded_case(tmp_path, 1000 + seed, big=True)
+    assert _unfolded_case(tmp_path, 1000 + seed, big=True) == 8
 
 
 @pytest.mark.storm
@@ -116,8 +124,8 @@ def test_agrees_with_the_unfolded_model_on_large_reward_zero_components(tmp_path
 @pytest.mark.parametrize("seed", range(25, 300))
 def test_agrees_with_the_unfolded_model_many(tmp_path, seed):
     pytest.importorskip("stormpy")
-    _unfolded_case(tmp_path, seed)
-    _unfolded_case(tmp_path, 1000 + seed, big=True)
+    assert _unfolded_case(tmp_path, seed) == 8
+    assert _unfolded_case(tmp_path, 1000 + seed, big=True) == 8
 
 
 # ------------------------------------------------------------------ QComp

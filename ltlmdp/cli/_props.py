@@ -175,7 +175,7 @@ def outcome(args: argparse.Namespace, console: Console) -> Outcome:
                                console=console)
     chain = None
     if policy:   # the properties are the policy's: checked on its induced Markov chain
-        from ltlmdp.cli.check import policy_chain
+        from ltlmdp.cli._policy import policy_chain
 
         with stage("read_policy"):
             chain = policy_chain(args, model)

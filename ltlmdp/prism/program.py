@@ -125,6 +125,7 @@ class Program:
         Returns the expression expanded, substituted, type-checked (of type *want*
         unless None) and folded. Labels are not expanded (a quoted name is an error).
         """
-        from ltlmdp.prism.passes.types import program_expression  # (the passes import this module)
+        from ltlmdp.prism.passes.constants import expression_over  # (the passes import this module)
 
-        return program_expression(self, text, source=source, want=want)
+        return expression_over(text, self.formulas, self.constants, self.var_types,
+                               source=source, want=want)

@@ -20,13 +20,13 @@ from typing import Any
 from ltlmdp.errors import PrismError
 from ltlmdp.prism import ast
 from ltlmdp.prism.compile import EvalError, ExprTypeError, fold, typecheck
-from ltlmdp.prism.parser import parse_expression
+from ltlmdp.prism.parser import error_at, parse_expression
 from ltlmdp.prism.passes.formulas import expand
 from ltlmdp.prism.passes.semantics import Fail
 from ltlmdp.util import did_you_mean
 
 __all__ = ["Value", "evaluate", "given_value", "parse_constant_values", "undefined_message",
-           "substitute"]
+           "substitute", "expression_over"]
 
 Value = int | float | bool
 
@@ -234,3 +234,21 @@ def evaluate(decls: Sequence[ast.Constant], given: Mapping[str, Any], *, owner: 
     for k in decls:
         value(k.name, ())
     return values
+
+
+def expression_over(text: str, formulas: Mapping[str, ast.Expr], constants: Mapping[str, Value],
+                    var_types: Mapping[str, str], *, source: str = "<expression>",
+                    want: str | None = "bool") -> ast.Expr:
+    """*text* as an expression over a checked program's variables (*var_types*),
+    *formulas* and *constants*: expanded, substituted, type-checked (of type *want* unless
+    None) and folded. Labels are not expanded (a quoted name is an error)."""
+    e = parse_expression(text, source=source)
+    e = substitute(expand(e, formulas), constants)
+    try:
+        typ = typecheck(e, var_types)
+        if want is not None and typ != want and not (want == "double" and typ == "int"):
+            raise ExprTypeError(f"expected a {'Boolean' if want == 'bool' else want} expression, "
+                                f"got {'a Boolean' if typ == 'bool' else 'an ' + typ} one", e.pos)
+        return fold(e, var_types)
+    except (ExprTypeError, EvalError) as exc:
+        raise error_at(exc.message, exc.pos, source, text) from None

@@ -7,8 +7,6 @@
   type-checked against what its place wants and folded
 - :func:`commands` -- every command's guard, probabilities and new values, resolved
 - :func:`rewards` -- every reward item's guard and value, resolved
-- :func:`program_expression` -- a text as an expression over a checked program
-  (:meth:`ltlmdp.prism.program.Program.expression`)
 
 The typing rules of the expression language itself are :func:`ltlmdp.prism.compile.typecheck`.
 """
@@ -19,7 +17,6 @@ from collections.abc import Mapping, Sequence
 
 from ltlmdp.prism import ast
 from ltlmdp.prism.compile import EvalError, ExprTypeError, fold, typecheck
-from ltlmdp.prism.parser import error_at, parse_expression
 from ltlmdp.prism.passes.constants import Value, substitute
 from ltlmdp.prism.passes.formulas import expand
 from ltlmdp.prism.passes.semantics import Fail
@@ -27,7 +24,7 @@ from ltlmdp.prism.program import (CheckedCommand, CheckedUpdate, Program, Reward
                                   describe_command)
 from ltlmdp.util import did_you_mean
 
-__all__ = ["variables", "Resolver", "commands", "rewards", "program_expression"]
+__all__ = ["variables", "Resolver", "commands", "rewards"]
 
 
 def _typed(e: ast.Expr, var_types: Mapping[str, str], what: str, fail: Fail) -> str:
@@ -187,21 +184,3 @@ def rewards(mf: ast.ModelFile, names: Sequence[str], formulas: Mapping[str, ast.
                 sitems.append((g, val, it.pos))
         out.append(RewardModel(rname, tuple(sitems), tuple(aitems)))
     return out
-
-
-def program_expression(program: Program, text: str, *, source: str = "<expression>",
-                       want: str | None = "bool") -> ast.Expr:
-    """*text* as an expression over *program*'s variables, formulas and constants: expanded,
-    substituted, type-checked (of type *want* unless None) and folded. Labels are not
-    expanded (a quoted name is an error)."""
-    e = parse_expression(text, source=source)
-    e = substitute(expand(e, program.formulas), program.constants)
-    var_types = program.var_types
-    try:
-        typ = typecheck(e, var_types)
-        if want is not None and typ != want and not (want == "double" and typ == "int"):
-            raise ExprTypeError(f"expected a {'Boolean' if want == 'bool' else want} expression, "
-                                f"got {'a Boolean' if typ == 'bool' else 'an ' + typ} one", e.pos)
-        return fold(e, var_types)
-    except (ExprTypeError, EvalError) as exc:
-        raise error_at(exc.message, exc.pos, source, text) from None
