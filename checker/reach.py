@@ -564,19 +564,22 @@ def _evaluate(system: _System, cur: np.ndarray, lin: str, fmt: str, x0: np.ndarr
 
 
 def _iterate(system: _System, cur: np.ndarray, *, minimize: bool, lin: str, fmt: str,
-             relative: bool = False, factors: dict | None = None
+             relative: bool = False, factors: dict | None = None, warm: int = 0
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """Policy iteration from the proper policy *cur* (a row per state): evaluate, switch
     each state to its best row where that improves by more than
     :data:`IMPROVEMENT_THRESHOLD` (with *relative*, times ``max(1, |value|)``: values
     that are not probabilities, as expected rewards), until nothing does or
-    :data:`MAX_PI_ITERATIONS`.
+    :data:`MAX_PI_ITERATIONS`. With *warm*, the first policy is :func:`_warm_policy`'s
+    after that many value-iteration steps (still proper).
 
     Returns the last policy, its values, the row values ``q = b + P v`` and the steps;
     with *factors* (a dict), the LU of the last evaluation is left in it
     (:func:`_evaluate`), for the certificate's solve with the same matrix.
     """
     v = np.zeros(len(system.starts))
+    if warm:
+        cur = _warm_policy(system, cur, minimize, warm)
     iterations = 0
     while True:
         iterations += 1
@@ -591,6 +594,49 @@ def _iterate(system: _System, cur: np.ndarray, *, minimize: bool, lin: str, fmt:
             return cur, v, q, iterations
         cur = np.where(improve, first, cur)
         del q, best, first, improve
+
+
+#: value-iteration steps before policy iteration on a whole system (:func:`_warm_policy`)
+WARM_SWEEPS = 50
+
+
+def _warm_policy(system: _System, proper: np.ndarray, minimize: bool, sweeps: int
+                 ) -> np.ndarray:
+    """A proper first policy for policy iteration, better than *proper* (a proper policy:
+    a row per state): the greedy rows after *sweeps* value-iteration steps from 0 where
+    the run leaves the system from there under them, *proper*'s rows elsewhere.
+
+    Proper: a state of the first kind leaves with positive probability along greedy rows
+    (it is chosen so); one of the second moves, with positive probability, to a state
+    that leaves along *proper*'s rows, closer in the graph (*proper* is proper), or of
+    the first kind. So from every state the system is left with positive probability,
+    hence surely. Value iteration from 0 gives lower values, so a greedy row may stay in
+    a cycle (the minimum of a cost whose loop looks cheaper for a few steps): those
+    states keep *proper*'s rows, whatever the value.
+    """
+    from scipy.sparse.csgraph import breadth_first_order
+
+    k = len(system.starts)
+    P, starts, grp = system.P, system.starts, system.grp
+    if k == 0 or sweeps <= 0:
+        return proper
+    best = (np.minimum if minimize else np.maximum).reduceat
+    x = np.zeros(k)
+    for _ in range(sweeps):
+        x = best(system.b + P @ x, starts)
+    greedy = _group_best(system.b + P @ x, starts, grp, minimize)[1]
+    # the states that leave along greedy rows: backward search from the rows that leave
+    rows = P[greedy]
+    leaves = rows.sum(axis=1) < 1.0 - 1e-12
+    src = np.repeat(np.arange(k), np.diff(rows.indptr))
+    pos = rows.data > 0.0
+    # the reversed graph of the greedy rows, and a node k before the states that leave
+    tail = np.concatenate([rows.indices[pos], np.full(int(leaves.sum()), k)])
+    head = np.concatenate([src[pos], np.flatnonzero(leaves)])
+    g = sp.csr_array((np.ones(len(tail), dtype=np.int8), (tail, head)), shape=(k + 1, k + 1))
+    good = np.zeros(k + 1, dtype=bool)
+    good[breadth_first_order(g, k, directed=True, return_predecessors=False)] = True
+    return np.where(good[:k], greedy, proper)
 
 
 def _certify(system: _System, v: np.ndarray, cur: np.ndarray, *, minimize: bool,
@@ -1178,7 +1224,7 @@ def _policy_method(mdp: MDP, target: np.ndarray, p0: np.ndarray, p1: np.ndarray,
     fmt = "csr" if lin == "iterative" else "csc"
     factors: dict = {}
     cur, v, q, iterations = _iterate(system, cur, minimize=minimize, lin=lin, fmt=fmt,
-                                     factors=factors)
+                                     factors=factors, warm=WARM_SWEEPS)
     cur2, v2 = cur, v
     if want_policy and not minimize:
         # among the optimal choices, one closer to prob1 along optimal choices

@@ -330,7 +330,7 @@ def _policy_solve(q: MDP, rew: np.ndarray, row_cls: np.ndarray, k: int, minimize
     states at once, or component by component (:func:`_by_components`); values, bounds
     and steps per class, and the method (``"policy"``, ``"topological"``, with
     ``"+exact"`` when solved again in rational arithmetic)."""
-    from checker.reach import _iterate, _maybe_system, _row_sums, _System
+    from checker.reach import WARM_SWEEPS, _iterate, _maybe_system, _row_sums, _System
 
     top = float(rew.max()) if len(rew) else 0.0
     if top == 0.0:
@@ -358,7 +358,7 @@ def _policy_solve(q: MDP, rew: np.ndarray, row_cls: np.ndarray, k: int, minimize
     how = "policy"
     if comps is None:        # a few large components: policy iteration on all at once
         cur, v, _q, iterations = _iterate(system, cur, minimize=minimize, lin=lin, fmt=fmt,
-                                          relative=True)
+                                          relative=True, warm=WARM_SWEEPS)
     else:
         v, cur, iterations = _by_components(system, comps, cur, minimize)
         how = "topological"

@@ -211,6 +211,7 @@ def test_certification_widens_with_the_error_and_stays_sound():
 
 def test_the_iteration_cap_keeps_the_bounds_sound(monkeypatch):
     monkeypatch.setattr(reach, "MAX_PI_ITERATIONS", 1)
+    monkeypatch.setattr(reach, "WARM_SWEEPS", 0)   # (its first policy is often optimal)
     capped = 0
     for name, m, tgt in _models():
         for minimize in (False, True):
@@ -361,3 +362,36 @@ def test_ltl_and_prop_run_the_same_engine_on_the_larger_shared_models(bench_data
     assert entries
     same, identical, total = _same_engine(bench_data, entries, monkeypatch)
     assert identical >= same
+
+
+def test_the_warm_policy_keeps_states_whose_greedy_rows_never_leave_on_the_proper_one():
+    # one state: a loop of cost 1 (looks cheaper than leaving at 100 for 99 steps of value
+    # iteration from 0) and a row that leaves at cost 100; then a second state that leaves
+    # at once under both rows, where the greedy row is taken
+    P = sp.csr_array(np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]))
+    system = reach._System(np.array([1.0, 100.0, 5.0, 3.0]), P, np.array([0, 0, 1, 1]),
+                           np.array([0, 2]))
+    proper = np.array([1, 2])
+    assert reach._warm_policy(system, proper, True, 50).tolist() == [1, 3]
+    assert reach._warm_policy(system, proper, True, 0).tolist() == [1, 2]
+    # for the maximum the greedy loop is kept out the same way
+    system = system._replace(b=np.array([0.0, 0.5, 0.2, 0.3]))
+    assert reach._warm_policy(system, proper, False, 50).tolist() == [1, 3]
+
+
+def test_rmin_with_a_cheap_looking_loop_is_the_cost_of_leaving(monkeypatch):
+    from checker.rewards import reachability_reward
+    from ltlmdp.mdp import MDPBuilder
+
+    monkeypatch.setattr(reach, "BIG_COMPONENT", 1)   # policy iteration on the whole system
+
+    b = MDPBuilder()
+    b.add_states(2)
+    b.add_choice(0, "loop", {0: 1.0})
+    b.add_choice(0, "go", {1: 1.0})
+    b.add_choice(1, "x", {1: 1.0})
+    m = b.build()
+    r = reachability_reward(m, np.array([False, True]), np.array([1.0, 100.0, 0.0]),
+                            minimize=True)
+    assert r.method == "policy"
+    assert r.values[0] == 100.0 and r.lower[0] <= 100.0 <= r.upper[0]
