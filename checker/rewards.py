@@ -410,10 +410,11 @@ def _by_components(system, comps: tuple[int, np.ndarray], cur: np.ndarray, minim
     whole layer of ready components at a time (as the reachability engine's
     ``"topological"`` method): a component of one state by its closed form
     ``opt_c (b_c + P_c x_out) / (1 - P_c(self))`` (a pure self-loop of positive reward:
-    infinite, never the minimum), a larger one by policy iteration
-    (:func:`checker.reach._iterate`) on its rows, what leaves it folded into their
-    constants, from *cur* (proper: it stays proper on the component). Returns the
-    values, the policy (a row per state) and the policy-iteration steps."""
+    infinite, never the minimum), the larger ones of a layer together by policy
+    iteration (:func:`checker.reach._iterate`) on their rows, what leaves them folded
+    into their constants, from *cur* (proper: it stays proper on them). Returns the
+    values, the policy (a row per state) and the policy-iteration steps (per layer, the
+    steps of its larger components together)."""
     from checker.reach import _group_best, _iterate, _System
 
     n_comp, lab = comps
@@ -450,8 +451,10 @@ def _by_components(system, comps: tuple[int, np.ndarray], cur: np.ndarray, minim
                                       minimize)
             x[one] = best
             policy[one] = rows[first]
-        for c in ready[size[ready] > 1].tolist():
-            members = np.sort(by_comp[comp_start[c]:comp_start[c + 1]])
+        many = ready[size[ready] > 1]
+        if len(many):   # all of the layer's larger components as one system (no row
+            # of one leads into another: each is ready, so what it leads to is solved)
+            members = np.sort(by_comp[concat_ranges(comp_start[many], size[many])])
             n_r = ends[members] - starts[members]
             rows = concat_ranges(starts[members], n_r)
             sub = P[rows]

@@ -304,3 +304,53 @@ def test_the_gridworld_products_discounted_value_is_synths():
                                                model))
         assert r.error is None and r.value == pytest.approx(pair.value_initial, rel=1e-12)
         assert r.bounds[0] <= pair.value_initial <= r.bounds[1]
+
+
+def _layered_components(seed: int, layers: int = 4, per_layer: int = 5):
+    """An MDP of many small cycles (2 or 3 states), several independent ones per layer,
+    each choice leaving its cycle with positive probability for the next layer (the
+    last layer for the target, state 0): every policy reaches the target surely."""
+    rng = np.random.default_rng(seed)
+    b = MDPBuilder()
+    b.add_states(1)
+    b.add_choice(0, "done", {0: 1.0})
+    comps: list[list[list[int]]] = []
+    for _ in range(layers):
+        layer = []
+        for _ in range(per_layer):
+            size = int(rng.integers(2, 4))
+            layer.append(list(b.add_states(size)))
+        comps.append(layer)
+    rewards = [0.0]
+    for li, layer in enumerate(comps):
+        later = [0] if li == len(comps) - 1 else [s for c in comps[li + 1] for s in c]
+        for comp in layer:
+            for i, s in enumerate(comp):
+                for a in range(2):
+                    nxt = comp[(i + 1 + a) % len(comp)]
+                    out = int(rng.choice(later))
+                    p_out = float(rng.choice([0.1, 0.25, 0.5]))
+                    b.add_choice(s, f"a{a}", {nxt: 1.0 - p_out, out: p_out} if nxt != out
+                                 else {nxt: 1.0})
+                    rewards.append(float(rng.integers(1, 10)))
+    m = b.build()
+    target = np.zeros(m.n_states, dtype=bool)
+    target[0] = True
+    return m, target, np.array(rewards)
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("minimize", [False, True])
+def test_layers_of_several_cycles_solved_together_match_one_system(seed, minimize, monkeypatch):
+    import checker.rewards as rw
+    from checker.rewards import reachability_reward
+
+    m, target, r = _layered_components(seed)
+    by_layers = reachability_reward(m, target, r, minimize=minimize)
+    assert by_layers.method == "topological"
+    monkeypatch.setattr(rw, "_components", lambda system: None)
+    whole = reachability_reward(m, target, r, minimize=minimize)
+    assert whole.method == "policy"
+    np.testing.assert_allclose(by_layers.values, whole.values, rtol=1e-12)
+    assert np.all(by_layers.lower <= whole.values * (1 + 1e-12))
+    assert np.all(whole.values <= by_layers.upper * (1 + 1e-12))
