@@ -15,7 +15,9 @@ and Storm's ``SparseMdpPrctlHelper`` do:
    ``"policy"``
        Policy iteration on all maybe states at once. For the maximum it starts from a
        proper policy (each state takes a choice that moves closer, in the graph, to
-       the probability-1 states) and switches a choice only on a strict improvement
+       the probability-1 states; where the greedy choice after :data:`WARM_SWEEPS`
+       steps of value iteration leaves the maybe states, that one instead:
+       :func:`_warm_policy`) and switches a choice only on a strict improvement
        (more than :data:`IMPROVEMENT_THRESHOLD`), so every policy it visits is proper
        and every evaluation a nonsingular sparse linear system; for the minimum every
        policy is proper (the maybe states of the minimum hold no end component: a
