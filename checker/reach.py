@@ -48,10 +48,11 @@ and Storm's ``SparseMdpPrctlHelper`` do:
    ``"auto"`` (default)
        ``"policy"`` for the maximum on an MDP when the optimal *policy* is asked for
        (its last policy, tie-broken, is proper and optimal by construction), else
-       ``"topological"``, except that the maximum goes to ``"policy"`` on all maybe
-       states at once when components of :data:`BIG_COMPONENT` states or more hold
-       most of them (:func:`_few_large`): the layers then buy nothing and interval
-       iteration rarely converges on such components.
+       ``"topological"``, except that the maximum and the minimum go to ``"policy"``
+       on all maybe states at once when components of :data:`BIG_COMPONENT` states or
+       more hold most of them (:func:`_few_large`): the layers then buy nothing,
+       interval iteration rarely converges on such components, and value iteration
+       from below may take thousands of steps to stop moving.
 
 3. **Proven bounds** (:func:`_certify`; ``"policy"``, and the components of
    ``"topological"``). The model is taken as read: each choice's float64
@@ -308,13 +309,13 @@ def reachability(mdp: MDP, target: np.ndarray, *, minimize: bool = False,
     comps = None
     if method in ("auto", "topological") and maybe.any():
         comps = sccs_within(mdp, maybe)
-        if method == "auto" and not minimize and _few_large(
+        if method == "auto" and _few_large(
                 np.bincount(comps[1], minlength=comps[0]), int(np.count_nonzero(maybe))):
             method, comps = "whole", None
     if method in ("whole", "policy"):
         try:
             if method == "whole":
-                values, lower, upper, choice, iterations = _whole(mdp, p0, p1)
+                values, lower, upper, choice, iterations = _whole(mdp, p0, p1, minimize)
             else:
                 values, lower, upper, choice, iterations = _policy_method(
                     mdp, target, p0, p1, minimize=minimize, want_policy=policy)
@@ -1465,11 +1466,11 @@ def _few_large(size: np.ndarray, k: int) -> bool:
     return bool(size[size >= BIG_COMPONENT].sum() >= WHOLE_SHARE * k)
 
 
-def _whole(mdp: MDP, p0: np.ndarray, p1: np.ndarray
+def _whole(mdp: MDP, p0: np.ndarray, p1: np.ndarray, minimize: bool = False
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
-    """The maximum on all maybe states at once, by ``"policy"`` (``"auto"`` when a few
+    """The optimum on all maybe states at once, by ``"policy"`` (``"auto"`` when a few
     large components hold most of them)."""
-    return _policy_method(mdp, p1, p0, p1, minimize=False, want_policy=False)
+    return _policy_method(mdp, p1, p0, p1, minimize=minimize, want_policy=False)
 
 
 def _single_states(layer: _Layer, X: np.ndarray, policy: np.ndarray, choose: bool = True

@@ -219,9 +219,11 @@ def test_the_policy_iteration_fallback_of_components(monkeypatch):
 
 
 def test_large_components_are_solved_at_once(monkeypatch):
-    """When big components hold most maybe states, the maximum skips the layers (policy
-    iteration on all of them at once) and gives the same values and sound bounds."""
+    """When big components hold most maybe states, the maximum and the minimum skip the
+    layers (policy iteration on all of them at once) and give the same values and sound
+    bounds."""
     calls = []
+    mins = 0
     whole = reach_module._whole
     monkeypatch.setattr(reach_module, "_whole", lambda *a: calls.append(1) or whole(*a))
     monkeypatch.setattr(reach_module, "BIG_COMPONENT", 5)
@@ -239,11 +241,23 @@ def test_large_components_are_solved_at_once(monkeypatch):
         if maybe.any():  # the policy is optimal for the values found
             q = m.matrix @ b.values
             assert np.allclose(q[b.policy[maybe]], b.values[maybe], atol=1e-9)
-        # the minimum keeps its own path
-        reachability_scc(absorbing(m, tgt), tgt, minimize=True)
-        assert len(calls) == n_calls + (1 if maybe.any() and reach_module._few_large(
-            _scc_sizes(m, maybe), int(maybe.sum())) else 0)
-    assert len(calls) >= 10
+        calls_max = 1 if maybe.any() and reach_module._few_large(
+            _scc_sizes(m, maybe), int(maybe.sum())) else 0
+        assert len(calls) == n_calls + calls_max
+        # the minimum too, with the values of the component-by-component solve
+        n_calls = len(calls)
+        mab = absorbing(m, tgt)
+        lo = reachability_scc(mab, tgt, minimize=True)
+        by_layers = reach_module.reachability(mab, tgt, minimize=True, method="topological")
+        assert np.allclose(lo.values, by_layers.values, atol=1e-12), seed
+        assert np.all(lo.lower <= by_layers.upper + 1e-12)
+        assert np.all(by_layers.lower <= lo.upper + 1e-12)
+        maybe_min = ~lo.prob0 & ~lo.prob1
+        calls_min = 1 if maybe_min.any() and reach_module._few_large(
+            _scc_sizes(mab, maybe_min), int(maybe_min.sum())) else 0
+        assert len(calls) == n_calls + calls_min
+        mins += calls_min
+    assert len(calls) >= 10 and mins >= 5
 
 
 def _scc_sizes(m, maybe):
