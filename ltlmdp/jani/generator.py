@@ -10,8 +10,9 @@ vectorised guards, updates, checks and synchronisation -- with what differs:
 - the choice of a silent edge is named ``AUTOMATON:EDGE`` (the edge's index), that of a
   synchronisation vector by its result (several vectors may share one);
 - an action reward item of a silent edge applies to that edge's choices only;
-- an edge that takes part in several synchronisation vectors is one command per vector
-  (same guard, same destinations): it is evaluated once per batch, for all of them.
+- an edge that takes part in several synchronisation vectors is one command of the
+  program per vector (same guard, same destinations), and one command of the generator
+  (``copy_of``): it is evaluated once per batch and combined per vector.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import numpy as np
 from ltlmdp.errors import JaniError
 from ltlmdp.jani.reader import JaniProgram
 from ltlmdp.prism import ast
-from ltlmdp.prism.generator import PrismGenerator, _Cmd, _GuardTables, _split_guard
+from ltlmdp.prism.generator import PrismGenerator, _Cmd
 
 __all__ = ["JaniGenerator"]
 
@@ -30,45 +31,16 @@ class JaniGenerator(PrismGenerator):
     """The :class:`~ltlmdp.explore.StateGenerator` of a :class:`JaniProgram`."""
 
     def __init__(self, program: JaniProgram, *, rewards: bool = True) -> None:
-        super().__init__(program, rewards=rewards)
+        # the reader's copies of one edge share its guard and updates
+        first: dict[tuple[int, int], int] = {}
+        copy_of = [first.setdefault((id(c.guard), id(c.updates)), ci)
+                   for ci, c in enumerate(program.commands)]
+        super().__init__(program, rewards=rewards, copy_of=copy_of)
         self.p: JaniProgram = program
         for cmd in self.unlabelled:
-            self.action_names[cmd.name_id] = program.edge_names[cmd.index]
+            self.action_names[cmd.name_id] = program.edge_names[cmd.command]
         for ai, shown in enumerate(program.action_results):
             self.action_names[ai] = shown
-        # commands that are copies of one edge (the reader shares its guard and updates)
-        first: dict[tuple[int, int], int] = {}
-        self._edge_of = [first.setdefault((id(c.source.guard), id(c.source.updates)), c.index)
-                         for c in self.cmds]
-        self._enabled_edges: dict[int, object] = {}
-        distinct = sorted(set(self._edge_of))
-        if len(distinct) < len(self.cmds):     # the guard tables over the distinct edges
-            enc = self.encoding
-            atoms, never = [], []
-            for ci in distinct:
-                cmd = self.cmds[ci]
-                atoms.append([] if cmd.never else _split_guard(
-                    cmd.source.guard, self.var_index,
-                    lambda var: int(enc.high[var] - enc.low[var]) < _GuardTables.MAX_RANGE)[0])
-                never.append(cmd.never)
-            at = {ci: k for k, ci in enumerate(distinct)}
-            self.tables = _SharedTables(_GuardTables(enc, atoms, never),
-                                        [at[e] for e in self._edge_of])
-
-    def _blocks(self, batch, keys, v):
-        self._enabled_edges = {}
-        try:
-            return super()._blocks(batch, keys, v)
-        finally:
-            self._enabled_edges = {}
-
-    def _enable(self, cmd: _Cmd, v, keys, allowed):
-        edge = self._edge_of[cmd.index]
-        if edge in self._enabled_edges:
-            return self._enabled_edges[edge]
-        out = super()._enable(cmd, v, keys, allowed)
-        self._enabled_edges[edge] = out
-        return out
 
     def error(self, message: str) -> JaniError:
         return JaniError(message, source=self.p.source)
@@ -82,17 +54,5 @@ class JaniGenerator(PrismGenerator):
 
     def _matches(self, act: str | None, action: np.ndarray, n_actions: int) -> np.ndarray:
         if act is not None and act.startswith("#"):      # one silent edge (command index)
-            return action == self.cmds[int(act[1:])].name_id
+            return action == self.cmds[self.command_of[int(act[1:])]].name_id
         return super()._matches(act, action, n_actions)
-
-
-class _SharedTables:
-    """The guard tables of the distinct edges, handed out per command (an edge's copies for
-    several synchronisation vectors share its column)."""
-
-    def __init__(self, tables: _GuardTables, column: list[int]) -> None:
-        self.tables, self.column = tables, column
-
-    def enabled(self, batch) -> list[np.ndarray | None]:
-        out = self.tables.enabled(batch)
-        return [out[k] for k in self.column]

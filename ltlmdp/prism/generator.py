@@ -55,7 +55,7 @@ _STEP = 1 << 20
 # ----------------------------------------------------------------- commands
 @dataclass
 class _Cmd:
-    index: int
+    index: int             # in the generator's commands (the program's, copies merged)
     module: int
     action: int            # index into the program's actions, -1 for []
     name_id: int           # index into the generator's action names
@@ -66,6 +66,7 @@ class _Cmd:
     source: CheckedCommand
     residual: Compiled | None   # the part of the guard the tables do not decide
     never: bool                 # the guard is false
+    command: int                # its (first) index in the program's commands
 
 
 _OPS = {"<": np.less, "<=": np.less_equal, ">": np.greater, ">=": np.greater_equal,
@@ -157,23 +158,39 @@ class _GuardTables:
                 fails = ~_OPS[op](values, k)
                 t[fails, c // 64] &= ~np.uint64(1 << (c % 64))
 
-    def enabled(self, batch: Batch) -> list[np.ndarray | None]:
-        """Per command, the sorted batch states its atoms allow (None: none)."""
+    def enabled(self, batch: Batch) -> list[tuple[int, np.ndarray]]:
+        """The commands whose atoms allow some batch state, in order, each with those
+        states (batch indices, sorted)."""
         n_states = len(batch)
         bits = np.empty((n_states, self.words), dtype=np.uint64)
         bits[:] = self.start
         v = batch.columns
         for var, table in self.tables.items():
             bits &= table[v.raw(var)]
-        flags = np.unpackbits(bits.view(np.uint8), axis=1, bitorder="little")
-        # command-major, so that nonzero lists each command's states in order
-        cmd, state = np.nonzero(np.ascontiguousarray(flags[:, : self.n].T))
-        counts = np.bincount(cmd, minlength=self.n)
-        out: list[np.ndarray | None] = [None] * self.n
-        ends = np.cumsum(counts)
-        for c in np.flatnonzero(counts).tolist():
-            out[c] = state[ends[c] - counts[c]: ends[c]]
-        return out
+        # the set bits, from the bytes that have any (most are 0: guards on locations)
+        b_state, b_index = np.nonzero(bits.view(np.uint8))
+        val = bits.view(np.uint8)[b_state, b_index]
+        count = _POPCOUNT[val]
+        pick = np.repeat(np.arange(len(val)), count)
+        nth = np.arange(len(pick)) - np.repeat(np.cumsum(count) - count, count)
+        cmd = b_index[pick] * 8 + _BIT_AT[val[pick], nth]
+        # command-major; a stable sort keeps the states in order within a command
+        order = np.argsort(cmd.astype(np.int16 if self.n < 1 << 15 else np.int64), kind="stable")
+        cmd, state = cmd[order], b_state[pick][order]
+        if not len(cmd):
+            return []
+        starts = np.flatnonzero(np.concatenate(([True], cmd[1:] != cmd[:-1])))
+        ends = np.append(starts[1:], len(cmd))
+        return [(c, state[a:b]) for c, a, b in zip(cmd[starts].tolist(), starts.tolist(), ends.tolist())]
+
+
+#: per byte value, its number of set bits, and the positions of its set bits (lowest first)
+_POPCOUNT = np.unpackbits(np.arange(256, dtype=np.uint8)[:, None], axis=1).sum(axis=1).astype(np.int64)
+_BIT_AT = np.zeros((256, 8), dtype=np.int64)
+for _b in range(256):
+    _at = [k for k in range(8) if _b >> k & 1]
+    _BIT_AT[_b, : len(_at)] = _at
+del _b, _at
 
 
 def _gather(v, uses: Sequence[int], idx: np.ndarray) -> list:
@@ -219,9 +236,15 @@ class PrismGenerator:
         From :func:`ltlmdp.prism.program.check`.
     rewards :
         Whether to provide the program's reward structures.
+    copy_of :
+        Per command of the program, the index of an earlier labelled command it copies
+        with another action (the same module, guard and updates), or its own index: the
+        copies are one command of the generator, evaluated once per batch and taking
+        part in each of their actions (None: no copies).
     """
 
-    def __init__(self, program: Program, *, rewards: bool = True) -> None:
+    def __init__(self, program: Program, *, rewards: bool = True,
+                 copy_of: Sequence[int] | None = None) -> None:
         self.p = program
         self.source = program.source
         self.kind = program.kind
@@ -241,8 +264,18 @@ class PrismGenerator:
         self._literals: dict[tuple, Compiled] = {}
         self.action_names: list[str] = list(program.actions)
         self.cmds: list[_Cmd] = []
+        #: per command of the program, its command here (copies share one)
+        self.command_of: list[int] = []
         all_atoms: list[list[tuple[int, str, int]]] = []
         for ci, c in enumerate(program.commands):
+            if copy_of is not None and copy_of[ci] != ci:
+                first = program.commands[copy_of[ci]]
+                if not (copy_of[ci] < ci and c.action is not None and first.action is not None
+                        and c.module == first.module and c.action != first.action):
+                    raise ValueError(f"command {ci} is no copy of command {copy_of[ci]}")
+                self.command_of.append(self.command_of[copy_of[ci]])
+                continue
+            self.command_of.append(len(self.cmds))
             if c.action is None:
                 line = c.pos.line if c.pos else ci
                 name = f"{program.modules[c.module]}:{line}"
@@ -270,27 +303,35 @@ class PrismGenerator:
             atoms, rest = _split_guard(c.guard, vi, small)
             never = isinstance(c.guard, ast.Literal) and c.guard.value is False
             all_atoms.append([] if never else atoms)
-            self.cmds.append(_Cmd(ci, c.module, action, name_id, probs, assigns,
+            self.cmds.append(_Cmd(len(self.cmds), c.module, action, name_id, probs, assigns,
                                   np.array(clear, dtype=np.int64).reshape((len(c.updates), *self.tail)),
                                   tuple(sorted(uses)), c,
-                                  None if rest is None or never else self._compile(rest), never))
+                                  None if rest is None or never else self._compile(rest), never, ci))
         with np.errstate(all="ignore"):
             for cmd in self.cmds:
                 self._static(cmd)
         self.tables = _GuardTables(enc, all_atoms, [c.never for c in self.cmds])
         self.unlabelled = [c for c in self.cmds if c.action < 0]
-        # per action: for each module in its alphabet, that module's commands with the action
-        self.sync: list[tuple[int, list[np.ndarray]]] = []   # command indices per module
-        for ai, a in enumerate(program.actions):
-            per_module = [[c for c in self.cmds if c.action == ai and c.module == mi]
-                          for mi, alpha in enumerate(program.alphabets) if a in alpha]
-            self.sync.append((ai, [np.array([c.index for c in cmds], dtype=np.int64)
-                                   for cmds in per_module]))
-        # (module, action) slot of each labelled command, to skip actions cheaply per batch
+        # per action: for each module in its alphabet, that module's commands with the action;
+        # and the (module, action) slot of each labelled command (a copied command has one
+        # per copy), to skip actions cheaply per batch
         n_act = max(len(program.actions), 1)
         self.n_slots = len(program.modules) * n_act
-        self.cmd_slot = np.array([c.module * n_act + c.action if c.action >= 0 else self.n_slots
-                                  for c in self.cmds], dtype=np.int64)
+        action_index = {a: ai for ai, a in enumerate(program.actions)}
+        members: dict[tuple[int, int], list[int]] = {}
+        slot_cmd, slot = [], []
+        for ci, c in enumerate(program.commands):
+            if c.action is not None:
+                ai = action_index[c.action]
+                members.setdefault((ai, c.module), []).append(self.command_of[ci])
+                slot_cmd.append(self.command_of[ci])
+                slot.append(c.module * n_act + ai)
+        self.slot_cmd = np.array(slot_cmd, dtype=np.int64)
+        self.slot = np.array(slot, dtype=np.int64)
+        self.sync: list[tuple[int, list[np.ndarray]]] = []   # command indices per module
+        for ai, a in enumerate(program.actions):
+            self.sync.append((ai, [np.array(members.get((ai, mi), []), dtype=np.int64)
+                                   for mi, alpha in enumerate(program.alphabets) if a in alpha]))
         self.action_slots = [np.array([mi * n_act + ai for mi, alpha in enumerate(program.alphabets)
                                        if a in alpha], dtype=np.int64)
                              for ai, a in enumerate(program.actions)]
@@ -305,6 +346,8 @@ class PrismGenerator:
         self.definitions = defs
         self._lenient = False
         self._bad: np.ndarray | None = None
+        self._flat: _Flat | None = None
+        self._parts: dict[tuple[int, ...], tuple] = {}     # see _part
 
     def _compile(self, e: ast.Expr) -> Compiled:
         """:func:`compile_expr` over the program's variables; a literal (most probabilities
@@ -503,14 +546,13 @@ class PrismGenerator:
             keys = keys[:, 0]
         enabled: dict[int, _Enabled] = {}
         self._flat = None
-        allowed = self.tables.enabled(batch)
+        self._parts = {}
+        cmds = self.cmds
         with np.errstate(all="ignore"):
-            for cmd in self.cmds:
-                if allowed[cmd.index] is None:
-                    continue
-                en = self._enable(cmd, v, keys, allowed[cmd.index])
+            for ci, allowed in self.tables.enabled(batch):
+                en = self._enable(cmds[ci], v, keys, allowed)
                 if en is not None:
-                    enabled[cmd.index] = en
+                    enabled[ci] = en
         blocks = []
         for cmd in self.unlabelled:
             en = enabled.get(cmd.index)
@@ -521,12 +563,13 @@ class PrismGenerator:
             blocks.append(self._block(en.states, cmd.name_id, t_key, np.broadcast_to(en.prob.T, (n, r))))
         if self.sync and enabled:
             on = np.fromiter(enabled, dtype=np.int64, count=len(enabled))
-            slots = self.cmd_slot[on]
-            count = np.bincount(slots, minlength=self.n_slots + 1)
-            owner = np.zeros(self.n_slots + 1, dtype=np.int64)
-            owner[slots] = on                           # the command of a slot with one
             is_on = np.zeros(len(self.cmds), dtype=bool)
             is_on[on] = True
+            live = is_on[self.slot_cmd]
+            slots = self.slot[live]
+            count = np.bincount(slots, minlength=self.n_slots)
+            owner = np.zeros(self.n_slots, dtype=np.int64)
+            owner[slots] = self.slot_cmd[live]          # the command of a slot with one
             for ai, per_module in self.sync:
                 c = count[self.action_slots[ai]]
                 if not c.all():
@@ -535,71 +578,100 @@ class PrismGenerator:
                     cmds = [self.cmds[i] for i in owner[self.action_slots[ai]].tolist()]
                     block = self._synchronise_single(ai, cmds, enabled, keys)
                 else:
-                    block = self._synchronise(ai, [[self.cmds[i] for i in idx[is_on[idx]].tolist()]
-                                                   for idx in per_module], enabled, keys)
+                    block = self._synchronise(ai, [idx[is_on[idx]].tolist() for idx in per_module],
+                                              enabled, keys)
                 if block is not None:
                     blocks.append(block)
         return blocks
 
-    def _synchronise(self, ai: int, on: list[list[_Cmd]], enabled: dict[int, _Enabled],
+    def _part(self, idx: list[int], enabled: dict[int, _Enabled], n_states: int):
+        """The enabled commands *idx* of one module with one action, merged by state: their
+        states (sorted), command and place in its states per entry, entries per state and
+        the first entry of each state, whether no state has two, whether every command has
+        one update (made once per batch: an action's module often has the same commands in
+        several actions)."""
+        key = tuple(idx)
+        got = self._parts.get(key)
+        if got is not None:
+            return got
+        if len(idx) == 1:
+            st = enabled[idx[0]].states
+            st, ci, po = st, np.full(len(st), idx[0]), np.arange(len(st))
+            one = True
+        else:
+            sts = [enabled[c].states for c in idx]
+            sizes = [len(x) for x in sts]
+            st = np.concatenate(sts)
+            ci = np.repeat(np.array(idx, dtype=np.int64), sizes)
+            po = np.arange(len(st)) - np.repeat(np.cumsum(sizes) - sizes, sizes)
+            order = np.argsort(st, kind="stable")
+            st, ci, po = st[order], ci[order], po[order]
+            one = None
+        count = np.bincount(st, minlength=n_states)
+        if one is None:
+            one = int(count.max()) <= 1
+        got = (st, ci, po, count, np.cumsum(count) - count, one,
+               all(len(self.cmds[c].probs) == 1 for c in idx))
+        self._parts[key] = got
+        return got
+
+    def _synchronise(self, ai: int, on: list[list[int]], enabled: dict[int, _Enabled],
                      keys: np.ndarray) -> ChoiceBlock | None:
         """The choices of action *ai*: every combination of the modules' enabled commands
         (*on*: each module's enabled commands with the action), with their transitions (the
         product of the commands' updates)."""
         n_states = len(keys)
-        parts = []
-        for here in on:
-            if len(here) == 1:
-                en = enabled[here[0].index]
-                parts.append((en.states, np.full(len(en.states), here[0].index),
-                              np.arange(len(en.states))))
-                continue
-            s = np.concatenate([enabled[c.index].states for c in here])
-            ci = np.concatenate([np.full(len(enabled[c.index].states), c.index) for c in here])
-            po = np.concatenate([np.arange(len(enabled[c.index].states)) for c in here])
-            order = np.argsort(s, kind="stable")
-            parts.append((s[order], ci[order], po[order]))
-        # the states where every module has an enabled command
+        parts = [self._part(here, enabled, n_states) for here in on]
+        # the states where every module has an enabled command, and each combination of
+        # the modules' commands there (their command and place in its states)
         if len(parts) == 1:
             src, cols = parts[0][0], [(parts[0][1], parts[0][2])]
         else:
-            counts = [np.bincount(p_[0], minlength=n_states) for p_ in parts]
-            ok = np.logical_and.reduce([c > 0 for c in counts])
+            ok = parts[0][3] > 0
+            for p_ in parts[1:]:
+                ok &= p_[3] > 0
             if not ok.any():
                 return None
-            s0, c0, p0 = parts[0]
+            s0, c0, p0 = parts[0][:3]
             keep = ok[s0]
             src = s0[keep]
             cols = [(c0[keep], p0[keep])]
-            for (s, c, p_), cnt in zip(parts[1:], counts[1:]):
-                starts = np.cumsum(cnt) - cnt
-                reps = cnt[src]
-                pick = concat_ranges(starts[src], reps)
-                src = np.repeat(src, reps)
-                cols = [(np.repeat(cc, reps), np.repeat(pp, reps)) for cc, pp in cols]
+            for _, c, p_, cnt, starts, one, _ in parts[1:]:
+                if one:                       # one command a state: no branching
+                    pick = starts[src]
+                else:
+                    reps = cnt[src]
+                    pick = concat_ranges(starts[src], reps)
+                    src = np.repeat(src, reps)
+                    cols = [(np.repeat(cc, reps), np.repeat(pp, reps)) for cc, pp in cols]
                 cols.append((c[pick], p_[pick]))
         n = len(src)
         # transitions: each module's command branches over its updates; the updates of all
         # enabled commands come from flat tables, so there is no loop over commands here
         ft = self._flat_tables(enabled)
-        t_choice = np.arange(n)
+        t_choice = None                       # (None: one transition a choice so far)
         t_key = keys[src]
         t_prob = np.ones(n)
-        for cmd_idx, pos in cols:
-            c = cmd_idx[t_choice]
-            p_ = pos[t_choice]
+        for (cmd_idx, pos), part in zip(cols, parts):
+            c = cmd_idx if t_choice is None else cmd_idx[t_choice]
+            p_ = pos if t_choice is None else pos[t_choice]
+            if part[6]:                       # one update each: no branching
+                t_key = (t_key & ~ft.C[ft.cbase[c]]) | ft.S[ft.sbase[c] + p_ * ft.spos[c]]
+                t_prob = t_prob * ft.P[ft.pbase[c] + p_ * ft.ppos[c]]
+                continue
             r = ft.nup[c]
             first = np.cumsum(r) - r
             j = np.arange(int(r.sum())) - np.repeat(first, r)
             c = np.repeat(c, r)
             p_ = np.repeat(p_, r)
-            t_choice = np.repeat(t_choice, r)
+            t_choice = np.repeat(np.arange(n) if t_choice is None else t_choice, r)
             fp = ft.pbase[c] + j * ft.pstride[c] + p_ * ft.ppos[c]
             fs = ft.sbase[c] + j * ft.sstride[c] + p_ * ft.spos[c]
             t_key = (np.repeat(t_key, r, axis=0) & ~ft.C[ft.cbase[c] + j]) | ft.S[fs]
             t_prob = np.repeat(t_prob, r) * ft.P[fp]
         # the transitions are grouped by choice (t_choice does not decrease)
-        return ChoiceBlock(src, np.full(n, ai, dtype=np.int32), np.bincount(t_choice, minlength=n),
+        count = np.ones(n, dtype=np.int64) if t_choice is None else np.bincount(t_choice, minlength=n)
+        return ChoiceBlock(src, np.full(n, ai, dtype=np.int32), count,
                            t_key if self.tail else t_key[:, None], t_prob)
 
     def _flat_tables(self, enabled: dict[int, _Enabled]) -> _Flat:
