@@ -167,21 +167,24 @@ class _GuardTables:
         v = batch.columns
         for var, table in self.tables.items():
             bits &= table[v.raw(var)]
-        # the set bits, from the bytes that have any (most are 0: guards on locations)
-        b_state, b_index = np.nonzero(bits.view(np.uint8))
-        val = bits.view(np.uint8)[b_state, b_index]
-        count = _POPCOUNT[val]
-        pick = np.repeat(np.arange(len(val)), count)
-        nth = np.arange(len(pick)) - np.repeat(np.cumsum(count) - count, count)
-        cmd = b_index[pick] * 8 + _BIT_AT[val[pick], nth]
-        # command-major; a stable sort keeps the states in order within a command
-        order = np.argsort(cmd.astype(np.int16 if self.n < 1 << 15 else np.int64), kind="stable")
-        cmd, state = cmd[order], b_state[pick][order]
-        if not len(cmd):
-            return []
-        starts = np.flatnonzero(np.concatenate(([True], cmd[1:] != cmd[:-1])))
-        ends = np.append(starts[1:], len(cmd))
-        return [(c, state[a:b]) for c, a, b in zip(cmd[starts].tolist(), starts.tolist(), ends.tolist())]
+        by = bits.view(np.uint8)
+        if np.count_nonzero(by) * 4 > n_states * ((self.n + 7) // 8):   # dense: unpack all
+            flags = np.unpackbits(by, axis=1, bitorder="little")
+            # command-major, so that nonzero lists each command's states in order
+            cmd, state = np.nonzero(np.ascontiguousarray(flags[:, : self.n].T))
+        else:       # sparse (guards on locations): the set bits of the bytes that have any
+            b_state, b_index = np.nonzero(by)
+            val = by[b_state, b_index]
+            count = _POPCOUNT[val]
+            pick = np.repeat(np.arange(len(val)), count)
+            nth = np.arange(len(pick)) - np.repeat(np.cumsum(count) - count, count)
+            cmd = b_index[pick] * 8 + _BIT_AT[val[pick], nth]
+            # command-major; a stable sort keeps the states in order within a command
+            order = np.argsort(cmd.astype(np.int16 if self.n < 1 << 15 else np.int64), kind="stable")
+            cmd, state = cmd[order], b_state[pick][order]
+        counts = np.bincount(cmd, minlength=self.n)
+        ends = np.cumsum(counts)
+        return [(c, state[ends[c] - counts[c]: ends[c]]) for c in np.flatnonzero(counts).tolist()]
 
 
 #: per byte value, its number of set bits, and the positions of its set bits (lowest first)
