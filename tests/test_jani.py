@@ -491,6 +491,54 @@ def test_random_jani_models_build_as_storm(tmp_path, seed):
         assert int(ours.labels[lab].sum()) == storm.labeling.get_states(lab).get_number_of_set_bits(), lab
 
 
+
+def random_shared_jani(seed: int) -> dict:
+    """:func:`random_jani` with more synchronisation vectors per action: an edge takes
+    part in several, with other participants (``null`` elsewhere, another automaton's
+    other action), under the action's result or another."""
+    rng = np.random.default_rng(10_000 + seed)
+    doc = random_jani(seed)
+    n_aut = len(doc["automata"])
+    extra = []
+    for s in doc["system"].get("syncs", []):
+        for _ in range(int(rng.integers(1, 3))):      # the vector with one entry changed
+            vec = list(s["synchronise"])
+            k = int(rng.integers(0, n_aut))
+            own = sorted({e["action"] for e in doc["automata"][k]["edges"] if "action" in e})
+            vec[k] = None if not own or vec[k] is not None and rng.random() < 0.5 else \
+                str(rng.choice(own))
+            if any(vec):
+                extra.append({"synchronise": vec, "result": str(rng.choice(["a", "b", "c"]))})
+    doc["system"]["syncs"] = doc["system"].get("syncs", []) + extra
+    return doc
+
+
+@pytest.mark.parametrize("seed", [pytest.param(s, marks=[pytest.mark.slow] if s >= 15 else [])
+                                  for s in range(215)])
+def test_edges_in_several_vectors_build_as_storm(tmp_path, seed):
+    """An edge in several vectors is one command of the generator (evaluated once per
+    batch, combined per vector): the model equals the build with one command per copy
+    (the PRISM program's generator), array for array, and Storm's sizes."""
+    from ltlmdp.prism.builder import build as build_program
+
+    doc = random_shared_jani(seed)
+    program = parse_program(doc, source="r.jani")
+    ours = build_jani(program)[0]
+    copies = build_program(program)[0]
+    for arr in ("row_starts", "indptr", "succ", "prob", "initial_states"):
+        assert np.array_equal(getattr(ours, arr), getattr(copies, arr)), (arr, json.dumps(doc))
+    pytest.importorskip("stormpy")
+    from jani_storm import storm_jani
+
+    path = tmp_path / "r.jani"
+    path.write_text(json.dumps(doc))
+    storm, _, _ = storm_jani(path)
+    assert (ours.n_states, ours.n_choices, ours.n_transitions, len(ours.initial_states)) == (
+        storm.nr_states, storm.nr_choices, storm.nr_transitions, len(storm.initial_states)), \
+        json.dumps(doc)
+    for lab in storm.labeling.get_labels():
+        assert int(ours.labels[lab].sum()) == storm.labeling.get_states(lab).get_number_of_set_bits(), lab
+
 # ------------------------------------------------------- property translation
 def _props_doc(*exprs):
     return {"constants": [{"name": "K", "type": "int", "value": 3}],
