@@ -482,8 +482,11 @@ def test_random_jani_models_build_as_storm(tmp_path, seed):
     doc = random_jani(seed)
     path = tmp_path / "r.jani"
     path.write_text(json.dumps(doc))
-    ours = read_jani(path)
-    storm, _, _ = storm_jani(path)
+    _assert_as_storm(read_jani(path), storm_jani(path)[0], doc)
+
+
+def _assert_as_storm(ours, storm, doc) -> None:
+    """*ours* has Storm's sizes, initial states and label counts (*doc*: the JANI model)."""
     assert (ours.n_states, ours.n_choices, ours.n_transitions, len(ours.initial_states)) == (
         storm.nr_states, storm.nr_choices, storm.nr_transitions, len(storm.initial_states)), \
         json.dumps(doc)
@@ -491,11 +494,10 @@ def test_random_jani_models_build_as_storm(tmp_path, seed):
         assert int(ours.labels[lab].sum()) == storm.labeling.get_states(lab).get_number_of_set_bits(), lab
 
 
-
 def random_shared_jani(seed: int) -> dict:
-    """:func:`random_jani` with more synchronisation vectors per action: an edge takes
-    part in several, with other participants (``null`` elsewhere, another automaton's
-    other action), under the action's result or another."""
+    """:func:`random_jani` with more synchronisation vectors: each vector again with one
+    entry changed (to ``null`` or another action of that automaton), under a random
+    result, so that edges take part in several vectors with other participants."""
     rng = np.random.default_rng(10_000 + seed)
     doc = random_jani(seed)
     n_aut = len(doc["automata"])
@@ -532,12 +534,8 @@ def test_edges_in_several_vectors_build_as_storm(tmp_path, seed):
 
     path = tmp_path / "r.jani"
     path.write_text(json.dumps(doc))
-    storm, _, _ = storm_jani(path)
-    assert (ours.n_states, ours.n_choices, ours.n_transitions, len(ours.initial_states)) == (
-        storm.nr_states, storm.nr_choices, storm.nr_transitions, len(storm.initial_states)), \
-        json.dumps(doc)
-    for lab in storm.labeling.get_labels():
-        assert int(ours.labels[lab].sum()) == storm.labeling.get_states(lab).get_number_of_set_bits(), lab
+    _assert_as_storm(ours, storm_jani(path)[0], doc)
+
 
 # ------------------------------------------------------- property translation
 def _props_doc(*exprs):
