@@ -313,6 +313,11 @@ class PrismGenerator:
         with np.errstate(all="ignore"):
             for cmd in self.cmds:
                 self._static(cmd)
+        # a command whose guard the tables decide and whose updates are constant: its
+        # _Enabled is its allowed states with its constant columns
+        self._fixed = [c.all_static and c.residual is None and c.static_error is None
+                       for c in self.cmds]
+        self._flat0 = self._static_flat()
         self.tables = _GuardTables(enc, all_atoms, [c.never for c in self.cmds])
         self.unlabelled = [c for c in self.cmds if c.action < 0]
         # per action: for each module in its alphabet, that module's commands with the action;
@@ -338,6 +343,11 @@ class PrismGenerator:
         self.action_slots = [np.array([mi * n_act + ai for mi, alpha in enumerate(program.alphabets)
                                        if a in alpha], dtype=np.int64)
                              for ai, a in enumerate(program.actions)]
+        # the same as rows, padded with the slot n_slots (whose count is 1)
+        width = max([len(x) for x in self.action_slots], default=0)
+        self.action_slot_rows = np.full((len(self.action_slots), width), self.n_slots, dtype=np.int64)
+        for ai, x in enumerate(self.action_slots):
+            self.action_slot_rows[ai, : len(x)] = x
         self.label_names = tuple(program.labels)
         self._label_fns = {name: compile_expr(e, vi, vt, vr) for name, e in program.labels.items()}
         self.reward_exprs = self._compile_rewards() if rewards else []
@@ -410,6 +420,7 @@ class PrismGenerator:
         cmd.prob_dynamic = [j for j, f in enumerate(cmd.probs) if not f.constant]
         cmd.const_set = np.zeros((r, *self.tail), dtype=np.int64)
         cmd.dyn_assigns = []
+        cmd.fields = {}             # variable -> (low, high - low) of the dynamic assignments
         cmd.static_error = None
         for j, row in enumerate(cmd.assigns):
             dyn = []
@@ -426,6 +437,8 @@ class PrismGenerator:
                         cmd.const_set[at] |= (val - lo) << int(enc.shift[var])
                 else:
                     dyn.append((k, var, f))
+                    lo = int(enc.low[var])
+                    cmd.fields[var] = (lo, np.uint64(int(enc.high[var]) - lo))
             cmd.dyn_assigns.append(dyn)
         cmd.all_static = not cmd.prob_dynamic and not any(cmd.dyn_assigns)
         if not cmd.prob_dynamic:
@@ -492,19 +505,23 @@ class PrismGenerator:
         setbits[:] = cmd.set_col
         for j, dyn in enumerate(cmd.dyn_assigns):
             for k, var, f in dyn:
-                val = self._eval(f, sub, n, cmd, keys, states).astype(np.int64)
-                lo, hi = enc.low[var], enc.high[var]
-                bad = (val < lo) | (val > hi)
-                if bad.any():
+                lo, span = cmd.fields[var]
+                # the stored field; out of range iff it is not in 0..span as an unsigned
+                # number (the subtraction may wrap around: still out of range then)
+                off = self._eval(f, sub, n, cmd, keys, states).astype(np.int64) - lo
+                if (off.view(np.uint64) > span).any():
+                    val = off + lo
+                    hi = lo + int(span)
+                    bad = (val < lo) | (val > hi)
                     if not self._lenient:
                         i = int(np.flatnonzero(bad)[0])
                         raise self._fail(cmd, f"the update sets {self.p.variables[var].name!r} to "
                                          f"{int(val[i])}, outside its range [{lo}..{hi}]",
                                          cmd.source.updates[j].assignments[k][2], keys[states[i]])
                     self._mark(states[bad])
-                    val = np.where(bad, lo, val)
+                    off = np.where(bad, 0, off)
                 at = (j, slice(None), enc.word[var]) if self.tail else j
-                setbits[at] |= (val - lo) << enc.shift[var]
+                setbits[at] |= off << enc.shift[var]
         if cmd.prob_dynamic:
             if self._lenient:
                 bad = self._prob_bad(prob)
@@ -552,7 +569,12 @@ class PrismGenerator:
         self._parts = {}
         cmds = self.cmds
         with np.errstate(all="ignore"):
+            fixed = self._fixed
             for ci, allowed in self.tables.enabled(batch):
+                if fixed[ci]:
+                    cmd = cmds[ci]
+                    enabled[ci] = _Enabled(allowed, cmd.prob_col, cmd.set_col)
+                    continue
                 en = self._enable(cmds[ci], v, keys, allowed)
                 if en is not None:
                     enabled[ci] = en
@@ -570,18 +592,20 @@ class PrismGenerator:
             is_on[on] = True
             live = is_on[self.slot_cmd]
             slots = self.slot[live]
-            count = np.bincount(slots, minlength=self.n_slots)
+            count = np.bincount(slots, minlength=self.n_slots + 1)
+            count[self.n_slots] = 1                     # (the padding of action_slot_rows)
             owner = np.zeros(self.n_slots, dtype=np.int64)
             owner[slots] = self.slot_cmd[live]          # the command of a slot with one
-            for ai, per_module in self.sync:
-                c = count[self.action_slots[ai]]
-                if not c.all():
-                    continue                            # some module has no enabled [a] command
-                if (c == 1).all():
+            c = count[self.action_slot_rows]
+            # the actions where every module has an enabled command (and those with one each)
+            ready = np.flatnonzero(c.min(axis=1) > 0).tolist()
+            single = (c.max(axis=1) == 1).tolist()
+            for ai in ready:
+                if single[ai]:
                     cmds = [self.cmds[i] for i in owner[self.action_slots[ai]].tolist()]
                     block = self._synchronise_single(ai, cmds, enabled, keys)
                 else:
-                    block = self._synchronise(ai, [idx[is_on[idx]].tolist() for idx in per_module],
+                    block = self._synchronise(ai, [idx[is_on[idx]].tolist() for idx in self.sync[ai][1]],
                                               enabled, keys)
                 if block is not None:
                     blocks.append(block)
@@ -677,37 +701,52 @@ class PrismGenerator:
         return ChoiceBlock(src, np.full(n, ai, dtype=np.int32), count,
                            t_key if self.tail else t_key[:, None], t_prob)
 
+    def _static_flat(self) -> _Flat:
+        """:meth:`_flat_tables` of the commands' constant columns (``_static``)."""
+        tail = self.tail
+        r = np.array([len(c.probs) for c in self.cmds], dtype=np.int64)
+        base = np.cumsum(r) - r
+        ones, zeros = np.ones(len(r), dtype=np.int64), np.zeros(len(r), dtype=np.int64)
+
+        def cat(parts, shape):
+            return np.concatenate(parts) if parts else np.zeros(shape, dtype=np.int64)
+
+        return _Flat(r, base, ones, zeros, base, ones, zeros, base,
+                     P=cat([c.prob_col.ravel() for c in self.cmds], (0,)).astype(np.float64),
+                     S=cat([c.set_col.reshape((-1, *tail)) for c in self.cmds], (0, *tail)),
+                     C=cat([c.clear for c in self.cmds], (0, *tail)))
+
     def _flat_tables(self, enabled: dict[int, _Enabled]) -> _Flat:
         """The updates of every enabled command in flat arrays (made once per batch).
 
         Update ``j`` of command ``c`` at its enabled state number ``p`` has probability
         ``P[pbase[c] + j * pstride[c] + p * ppos[c]]`` (a command whose probabilities do not
         depend on the state stores one column: ``ppos = 0``), new fields ``S[...]`` (a row
-        of words) likewise, and clears the fields ``C[cbase[c] + j]``.
+        of words) likewise, and clears the fields ``C[cbase[c] + j]``. The constant
+        columns of every command come first (:meth:`_static_flat`), then the values of the
+        enabled commands whose updates depend on the state.
         """
         if self._flat is not None:
             return self._flat
-        m = len(self.cmds)
+        f0 = self._flat0
+        dyn = [c for c in enabled if not self.cmds[c].all_static and self.cmds[c].action >= 0]
+        if not dyn:
+            self._flat = f0
+            return f0
         tail = self.tail
-        ft = _Flat(*(np.zeros(m, dtype=np.int64) for _ in range(8)), P=None, S=None, C=None)
-        ps, ss, cs = [], [], []
-        po = so = co = 0
-        for c, en in enabled.items():
-            cmd = self.cmds[c]
-            if cmd.action < 0:
-                continue
-            r = len(cmd.probs)
-            ft.nup[c] = r
+        ft = _Flat(f0.nup, f0.pbase.copy(), f0.pstride.copy(), f0.ppos.copy(), f0.sbase.copy(),
+                   f0.sstride.copy(), f0.spos.copy(), f0.cbase, P=None, S=None, C=f0.C)
+        ps, ss = [f0.P], [f0.S]
+        po, so = len(f0.P), len(f0.S)
+        for c in dyn:
+            en = enabled[c]
             ft.pbase[c], ft.pstride[c], ft.ppos[c] = po, en.prob.shape[1], int(en.prob.shape[1] > 1)
             ft.sbase[c], ft.sstride[c], ft.spos[c] = so, en.setbits.shape[1], int(en.setbits.shape[1] > 1)
-            ft.cbase[c] = co
             ps.append(en.prob.ravel())
             ss.append(en.setbits.reshape((-1, *tail)))
-            cs.append(cmd.clear)
-            po, so, co = po + en.prob.size, so + en.setbits.shape[0] * en.setbits.shape[1], co + r
-        ft.P = np.concatenate(ps) if ps else np.zeros(0)
-        ft.S = np.concatenate(ss) if ss else np.zeros((0, *tail), dtype=np.int64)
-        ft.C = np.concatenate(cs) if cs else np.zeros((0, *tail), dtype=np.int64)
+            po, so = po + en.prob.size, so + en.setbits.shape[0] * en.setbits.shape[1]
+        ft.P = np.concatenate(ps)
+        ft.S = np.concatenate(ss)
         self._flat = ft
         return ft
 
