@@ -534,6 +534,12 @@ def _check_bounds(v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
 
 
 # ------------------------------------------------------- step-bounded objectives
+#: :meth:`_Steps.run` compares the vector with its copy of this many steps earlier at the
+#: checkpoints ``steps - j * _JUMP_EVERY`` and may jump over the remaining steps (a multiple
+#: of it, so that a chain of any period dividing it is also covered)
+_JUMP_EVERY = 960
+
+
 class _Steps:
     """``x -> opt_c (r_c + g P_c x)`` for a model, with the rounding bound of a step."""
 
@@ -549,36 +555,70 @@ class _Steps:
     def run(self, x: np.ndarray, r: np.ndarray | None, steps: int, g: float = 1.0
             ) -> tuple[np.ndarray, float, int]:
         """*steps* applications from *x*; returns the result, an absolute bound on its
-        rounding (and on the model's row sums' deviation from 1) and the steps done
-        (fewer when a step leaves the vector unchanged: so would the others; looked at
-        every :data:`_SAME_EVERY` steps). The rounding bound covers all *steps*: the
-        exact steps from a floating-point fixpoint may still move by each step's rounding,
-        so the steps not done add theirs."""
+        error (rounding, and the model's row sums' deviation from 1) and the steps done.
+
+        Fewer steps are done when a step leaves the vector unchanged (so would the others;
+        looked at every :data:`_SAME_EVERY` steps): the rounding bound covers all *steps*,
+        as the exact steps from a floating-point fixpoint may still move by each step's
+        rounding, so the steps not done add theirs. Fewer are also done when the remaining
+        steps can be jumped (:meth:`_jump`): the operator ``T`` (of the model with rows
+        summing to 1) is monotone and ``T(x + c) = T x + g c`` for a constant ``c``, so
+        once the last :data:`_JUMP_EVERY` steps moved every state by between ``L`` and
+        ``H`` (their exact values, the rounding bounds included), each further block
+        moves every state by between ``g^J L`` and ``g^J H``: the values after the rest
+        lie in an interval whose centre is returned and whose half-width joins the bound.
+        It is taken when that half-width is below the rounding the remaining steps would
+        add (by a projection), so a jump never makes the bound much worse.
+
+        The largest ``|x|`` a step's rounding bound needs is bounded a priori from the
+        last one looked at (``|x'| <= (|r| + g (1 + rho) |x|)(1 + eps)``), looked at again
+        every :data:`_SAME_EVERY` steps."""
         err = 0.0
         done = 0
+        steps = int(steps)
         r_top = 0.0 if r is None else float(np.max(np.abs(r), initial=0.0))
-        x_top = float(np.max(np.abs(x), initial=0.0))
         signed = r is not None and bool(np.any(r < 0)) or bool(np.any(x < 0))
-        for _ in range(steps):
-            q = self.matrix @ x
+        top = (lambda v: float(np.max(np.abs(v) if signed else v, initial=0.0)))
+        x_top = top(x)
+        mat, best = self.matrix, self.best
+        a = g * (1.0 + self.rho)
+        grow = 1.0 + self.eps + 8 * _U   # (the bound's own rounding)
+        jump = _JUMP_EVERY
+        first_check = steps % jump
+        snap: tuple[np.ndarray, float, float] | None = None
+        block_err = 0.0     # the rounding since the last checkpoint
+        while done < steps:
+            q = mat @ x
             if g != 1.0:
                 q *= g
             if r is not None:
                 q += r
-            nxt = self.best(q)
+            nxt = best(q)
             # |q| <= |r| + g (1 + rho) |x| entrywise: the step's rounding is eps of that
-            err = g * (err * (1.0 + self.rho) + self.rho * x_top) \
-                + self.eps * (r_top + g * (1.0 + self.rho) * x_top)
+            inc = g * self.rho * x_top + self.eps * (r_top + a * x_top)
+            err = g * err * (1.0 + self.rho) + inc
+            block_err = g * block_err * (1.0 + self.rho) + inc
             done += 1
             same = done % _SAME_EVERY == 0 and np.array_equal(nxt, x)
             x = nxt
-            x_top = float(np.max(np.abs(x) if signed else x, initial=0.0))
-            if same:
-                break
+            if done % _SAME_EVERY == 0:
+                x_top = top(x)
+                if same:
+                    break
+            else:
+                x_top = (r_top + a * x_top) * grow
+            if done >= first_check and (steps - done) % jump == 0 and done < steps:
+                x_top = top(x)
+                if snap is not None:
+                    out = self._jump(x, block_err, x_top, snap, (steps - done) // jump, g,
+                                     r_top)
+                    if out is not None:
+                        return out[0], out[1], done
+                snap = (x.copy(), err, x_top)
+                block_err = 0.0
         rest = steps - done
         if rest > 0:   # e -> a e + b for each step not done (x, hence x_top, unchanged)
-            a = g * (1.0 + self.rho)
-            b = g * self.rho * x_top + self.eps * (r_top + g * (1.0 + self.rho) * x_top)
+            b = g * self.rho * x_top + self.eps * (r_top + a * x_top)
             if a == 1.0:
                 err = err + rest * b
             else:
@@ -587,6 +627,53 @@ class _Steps:
                 err = am * err + b * ((am - 1.0) / (a - 1.0))
             err *= 1.0 + 4 * _U * (1 + math.log2(rest + 1))   # (the closed form's own rounding)
         return x, err, done
+
+    def _jump(self, x: np.ndarray, block_err: float, x_top: float,
+              snap: tuple[np.ndarray, float, float], blocks: int, g: float, r_top: float
+              ) -> tuple[np.ndarray, float] | None:
+        """The values after *blocks* more blocks of :data:`_JUMP_EVERY` steps from *x* and
+        their error bound, or None when the jump would cost more than twice the rounding
+        the steps themselves would add (a projection).
+
+        *snap* is ``(y, e, top)``: the vector one block earlier, its error bound and its
+        largest entry; *block_err* bounds ``|x - T^J y|`` (the block's own rounding).
+        With ``w_j = T^{jJ} y``: ``w_1 - w_0`` lies in ``[L, H]`` (the computed
+        differences widened by *block_err* and the subtraction's rounding), hence
+        ``w_{1+m} - w_1`` in ``[S L, S H]`` with ``S = sum_{j=1..m} g^{jJ}``; the exact
+        values are within ``e`` of ``w_{1+m}`` (``T`` does not expand the sup norm) and
+        ``w_1`` within *block_err* of *x*."""
+        old, old_err, old_top = snap
+        d = x - old
+        slack = block_err + 2 * _U * (x_top + old_top)    # (the subtraction's rounding)
+        low = float(d.min()) - slack
+        high = float(d.max()) + slack
+        if not (math.isfinite(low) and math.isfinite(high)):
+            return None
+        # S = sum_{j=1..blocks} g^(J j) within [s_lo, s_hi]
+        if g == 1.0:
+            s_lo = s_hi = float(blocks)
+        else:
+            gj = g ** _JUMP_EVERY
+            if 1.0 - gj >= 1e-3:
+                s = gj * (1.0 - gj ** blocks) / (1.0 - gj)
+                s_lo, s_hi = max(0.0, s * (1 - 1e-9)), min(float(blocks), s * (1 + 1e-9))
+            else:
+                s_lo, s_hi = 0.0, float(blocks)
+        lo = min(low * s_lo, low * s_hi)
+        hi = max(high * s_lo, high * s_hi)
+        half = 0.5 * (hi - lo) + old_err + block_err
+        # the rounding the remaining steps would add, x growing as it did in the last block
+        rest = blocks * _JUMP_EVERY
+        rate = max(abs(low), abs(high)) / _JUMP_EVERY
+        projected = rest * self.eps * (r_top + x_top + 0.5 * rest * rate) + old_err
+        if not half <= 2.0 * projected:
+            return None
+        mid = 0.5 * (lo + hi)
+        out = x + mid
+        top_out = float(np.max(np.abs(out), initial=0.0))
+        # the sum's rounding (half an ulp each) and that of mid and half themselves
+        bound = half * (1 + 4 * _U) + 2 * _U * (top_out + abs(mid) + abs(lo) + abs(hi))
+        return out, bound
 
 
 #: :meth:`_Steps.run` looks for a fixpoint every this many steps
