@@ -9,6 +9,8 @@ references (:mod:`benchmarks.bench_props`), ``props-summary DIR`` prints that ta
 ``python -m benchmarks prism-tests`` runs PRISM's own tests (:mod:`benchmarks.prism_suite`).
 ``python -m benchmarks docs DIR ...`` writes ``docs/benchmarks.md``'s sections from the
 results folders of those runs, each with its commit and machine (:mod:`benchmarks.docs`).
+``python -m benchmarks lp`` times the discounted LP against policy iteration
+(:mod:`benchmarks.bench_lp`).
 ``python -m benchmarks learners`` runs every learner side by side as one campaign
 (:mod:`benchmarks.learners`), ``python -m benchmarks campaign`` the campaign engine against
 the same jobs in sequence (:mod:`benchmarks.bench_campaign`).
@@ -358,6 +360,10 @@ def main(argv: list[str] | None = None) -> int:
                         help="every learner on the grid world, traffic and the shared small models, "
                              "as one campaign: table and learning curves (see benchmarks/learners.py)")
     lr.set_defaults(func=None, module="benchmarks.learners")
+    lpb = sub.add_parser("lp", add_help=False,
+                         help="the discounted LP against policy iteration on dense random MDPs "
+                              "and the grid world's products (see benchmarks/bench_lp.py)")
+    lpb.set_defaults(func=None, module="benchmarks.bench_lp")
     cp = sub.add_parser("campaign", add_help=False,
                         help="200 small jobs on a 2-worker LocalCluster against the same jobs in "
                              "sequence (see benchmarks/bench_campaign.py)")

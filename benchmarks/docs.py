@@ -238,6 +238,20 @@ def _prism_tests_section(folder: Path) -> str | None:
             + describe_run(load_run_info(folder)) + "\n\n" + path.read_text())
 
 
+def _lp_section(folder: Path) -> str | None:
+    from benchmarks import bench_lp
+
+    return _section(
+        "The discounted LP against policy iteration",
+        "`python -m benchmarks lp`: `solve_discounted(method=\"lp\")` (the LP of the solver "
+        "`\"auto\"` takes, polished and checked by policy iteration) against "
+        "`solve_discounted(method=\"pi\")` on the same problem, each solve a process of its own "
+        "(the problem built before the clock starts), alternating round by round; medians, "
+        "LP / PI the median of the per-round ratios; errors relative to `max|W| / (1 - gamma)` "
+        "(see `benchmarks/bench_lp.py`).",
+        folder, _rows(folder, "lp.json", lambda r: True), bench_lp.summarize)
+
+
 #: section name -> (function of a results folder that returns the section, or None)
 SECTIONS: dict[str, Callable[[Path], str | None]] = {
     "check": _check_section,
@@ -246,6 +260,7 @@ SECTIONS: dict[str, Callable[[Path], str | None]] = {
     "props": _props_section,
     "props-jani": _props_jani_section,
     "prism-tests": _prism_tests_section,
+    "lp": _lp_section,
 }
 
 

@@ -664,8 +664,9 @@ LP_SOLVER_PLANAR = "CLARABEL"
 LP_SOLVER_EXPANDER = "HIGHS-PDLP"
 LP_SOLVER_EXPANDER_SMALL = "HIGHS-IPM"
 #: ``"auto"`` takes PDLP for expander-like models from this many free states up (below,
-#: HiGHS's interior point method is as fast and more accurate)
-LP_PDLP_MIN_STATES = 40_000
+#: HiGHS's interior point method is as fast and more accurate; above, its factorisations
+#: fill in: see ``python -m benchmarks lp``'s dense rows in docs/benchmarks.md)
+LP_PDLP_MIN_STATES = 8_000
 #: pseudo solver names: HiGHS through cvxpy with one of its LP algorithms
 _HIGHS_ALGORITHMS = {"HIGHS-PDLP": "pdlp", "HIGHS-IPM": "ipm", "HIGHS-SIMPLEX": "simplex"}
 #: optimality tolerance given to PDLP (relative; its default 1e-7 leaves the greedy policy
@@ -709,6 +710,11 @@ class LPReport:
     fallback_from : str or None
         ``"HIGHS-WARM"`` when ``"auto"`` took it first and HiGHS found its start dual
         infeasible (which it is not in exact arithmetic), so that *solver* ran instead.
+    solver_seconds : float or None
+        The solver's own time within *seconds* (HiGHS's runs; cvxpy's solver call without
+        its compilation of the problem).
+    compile_seconds : float or None
+        cvxpy solvers only: cvxpy's compilation (canonicalisation) of the problem.
     """
 
     solver: str
@@ -725,6 +731,8 @@ class LPReport:
     simplex_iterations: int | None = None
     start_sweeps: int | None = None
     fallback_from: str | None = None
+    solver_seconds: float | None = None
+    compile_seconds: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {k: (float(v) if isinstance(v, float) else v) for k, v in self.__dict__.items()
@@ -902,6 +910,7 @@ def _lp_highs_warm(mdp: MDP, w: np.ndarray, gamma: float, a: sp.csr_array, rhs: 
             if h.getOptionValue(str(key))[0] != highspy.HighsStatus.kOk:
                 raise ParameterError(f"HiGHS has no option {key!r}")
         h.passModel(lp)
+        t_run = time.perf_counter()
         if h.setBasis(basis) != highspy.HighsStatus.kOk:
             raise SolverError(f"HiGHS rejected the starting basis of {LP_SOLVER_WARM}")
         # no pivot first: the basis is dual feasible in exact arithmetic, and HiGHS must
@@ -912,14 +921,15 @@ def _lp_highs_warm(mdp: MDP, w: np.ndarray, gamma: float, a: sp.csr_array, rhs: 
         h.run()
         if h.getInfo().num_dual_infeasibilities != 0:
             return None, None, "solver_error", {"simplex_iterations": 0,
-                                                "start_sweeps": int(sweeps)}
+                                                "start_sweeps": int(sweeps),
+                                                "solver_seconds": time.perf_counter() - t_run}
         h.setOptionValue("simplex_iteration_limit", limit)
         for key, value in options.items():
             if h.setOptionValue(str(key), value) != highspy.HighsStatus.kOk:
                 raise ParameterError(f"HiGHS option {key}={value!r} was not accepted")
         h.run()
     more = {"simplex_iterations": int(h.getInfo().simplex_iteration_count),
-            "start_sweeps": int(sweeps)}
+            "start_sweeps": int(sweeps), "solver_seconds": time.perf_counter() - t_run}
     status = _HIGHS_STATUS.get(h.modelStatusToString(h.getModelStatus()), "solver_error")
     if status != "optimal":
         return None, None, status, more
@@ -1050,6 +1060,7 @@ def _lp(mdp: MDP, w: np.ndarray, gamma: float, solver: str,
             prob.solve(solver=cvx_name, **opts)
     except cp.error.SolverError as exc:
         raise SolverError(f"the LP solver {name} failed: {exc}") from exc
+    more = {**more, **_cvxpy_times(prob)}
     status = _CVXPY_STATUS.get(str(prob.status), "solver_error")
     if u.value is None:
         return None, status, LPReport(name, status, int(fixed.sum()), len(f_idx), len(rows),
@@ -1059,6 +1070,18 @@ def _lp(mdp: MDP, w: np.ndarray, gamma: float, solver: str,
     y = cons[0].dual_value
     y = np.zeros(len(rows)) if y is None else np.asarray(y, dtype=np.float64).ravel()
     return _lp_finish(name, status, fixed, f_idx, rows, a, rhs, x, y, gamma, c, vals, t0, more)
+
+
+def _cvxpy_times(prob: Any) -> dict[str, float]:
+    """cvxpy's own account of a solve: the solver's time and its compilation's."""
+    out = {}
+    solve = getattr(getattr(prob, "solver_stats", None), "solve_time", None)
+    if solve is not None:
+        out["solver_seconds"] = float(solve)
+    compile_time = getattr(prob, "compilation_time", None)
+    if compile_time is not None:
+        out["compile_seconds"] = float(compile_time)
+    return out
 
 
 def _lp_finish(name: str, status: str, fixed: np.ndarray, f_idx: np.ndarray, rows: np.ndarray,
