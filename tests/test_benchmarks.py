@@ -221,3 +221,26 @@ def test_docs_mode_writes_the_sections_of_a_results_folder(tmp_path):
     assert "<!-- BEGIN prism-tests -->" in text and "| x | 1 |" in text
     assert "python -m benchmarks prism-tests" in text
     assert docs.main([str(tmp_path / "missing"), "--out", str(page)]) == 2
+
+
+def test_lp_mode_times_the_lp_and_pi_on_the_same_problem_and_writes_its_section(tmp_path):
+    """``python -m benchmarks lp`` on one small dense row and one grid product: both
+    methods ran in their own processes, their values agree, the section is written."""
+    from benchmarks import bench_lp, docs
+
+    folder = tmp_path / "run"
+    folder.mkdir()
+    docs.save_run_info(folder, ["lp"])
+    rows = bench_lp.bench([("dense", 300, 0.9), ("grid", 10, 0.99)], 1, 300.0, folder,
+                          lambda msg: None)
+    assert [r["instance"] for r in rows] == ["dense-300", "grid-10"]
+    for r in rows:
+        assert "error" not in r, r
+        assert r["lp_seconds"] > 0 and r["pi_seconds"] > 0 and r["ratio_lp_pi"] > 0
+        assert r["lp_status"] == "optimal" and r["solver"]
+        assert r["lp_pi_difference"] <= 1e-9 and r["lp_raw_error"] <= 1e-3
+    assert rows[0]["states"] == 300 and rows[0]["choices"] == 1200
+    page = tmp_path / "page.md"
+    assert docs.main([str(folder), "--out", str(page)]) == 0
+    text = page.read_text()
+    assert "<!-- BEGIN lp -->" in text and "| dense-300 | 0.9 | 300 | 1,200 |" in text
