@@ -81,6 +81,7 @@ class PropInstance:
     reference: bool | Fraction | float   # float: only math.inf
     states: int              # Storm's count in index.json (cut at decided states)
     kind: str = "prob-reach"  # index.json's type of the property
+    exact: bool = True       # the reference's note says it was computed exactly
 
     @property
     def name(self) -> str:
@@ -150,7 +151,8 @@ def qcomp_instances(families=FAMILIES, max_states: int = MAX_STATES, root: Path 
                     if r.get("property") in wanted and ref is not None:
                         out.append(PropInstance(fam, model, props, _const_text(ov.get("values", [])),
                                                 r["property"], ref, min(counts),
-                                                wanted[r["property"]]))
+                                                wanted[r["property"]],
+                                                "exact" in str(r.get("note", ""))))
     return out
 
 

@@ -69,7 +69,10 @@ def check_reward(inst):
     v = p["value"]
     assert isinstance(v, float) and abs(v - exact) <= REWARD_RELATIVE * abs(exact), (inst.name, v, exact)
     lo, hi = (math.inf if b == "Infinity" else b for b in p["bounds"])
-    assert lo <= exact * (1 + 1e-12) and exact * (1 - 1e-12) <= hi, (inst.name, p["bounds"], exact)
+    # a reference computed by value iteration (index.json's note without "exact") is
+    # itself known only to about the tolerance, and our bounds may be tighter than that
+    slack = 1e-12 if inst.exact else REWARD_RELATIVE
+    assert lo <= exact * (1 + slack) and exact * (1 - slack) <= hi, (inst.name, p["bounds"], exact)
 
 
 def test_the_reward_instance_list_covers_the_kinds(bench_data):
