@@ -194,6 +194,12 @@ BIG_COMPONENT = 10_000
 #: ... and when such components hold this share of the maybe states, the maximum is
 #: solved on all of them at once (:func:`_few_large`)
 WHOLE_SHARE = 0.5
+#: a Markov chain whose maybe states are at most this many, in components of at most
+#: :data:`CHAIN_TINY` states, is solved at once too (one sparse LU of a nearly triangular
+#: system and its certificate), not layer by layer: the layers' fixed cost dominates there
+#: (deep chains such as brp's: :func:`_tiny_chain`)
+CHAIN_WHOLE = 100_000
+CHAIN_TINY = 64
 #: the lower iterate has stopped when no value moves by more than this in a step (relative
 #: to the group's largest value)
 STALL = 1e-15
@@ -309,8 +315,9 @@ def reachability(mdp: MDP, target: np.ndarray, *, minimize: bool = False,
     comps = None
     if method in ("auto", "topological") and maybe.any():
         comps = sccs_within(mdp, maybe)
-        if method == "auto" and _few_large(
-                np.bincount(comps[1], minlength=comps[0]), int(np.count_nonzero(maybe))):
+        size = np.bincount(comps[1], minlength=comps[0])
+        k = int(np.count_nonzero(maybe))
+        if method == "auto" and (_few_large(size, k) or dtmc and _tiny_chain(size, k)):
             method, comps = "whole", None
     if method in ("whole", "policy"):
         try:
@@ -1464,6 +1471,12 @@ def _few_large(size: np.ndarray, k: int) -> bool:
     interval iteration on them rarely converges, so the maybe states are solved at once
     instead."""
     return bool(size[size >= BIG_COMPONENT].sum() >= WHOLE_SHARE * k)
+
+
+def _tiny_chain(size: np.ndarray, k: int) -> bool:
+    """Whether a Markov chain's *k* maybe states in components of the sizes *size* are few
+    (:data:`CHAIN_WHOLE`) and all in tiny components (:data:`CHAIN_TINY`)."""
+    return k <= CHAIN_WHOLE and int(size.max(initial=0)) <= CHAIN_TINY
 
 
 def _whole(mdp: MDP, p0: np.ndarray, p1: np.ndarray, minimize: bool = False

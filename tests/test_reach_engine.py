@@ -395,3 +395,48 @@ def test_rmin_with_a_cheap_looking_loop_is_the_cost_of_leaving(monkeypatch):
                             minimize=True)
     assert r.method == "policy"
     assert r.values[0] == 100.0 and r.lower[0] <= 100.0 <= r.upper[0]
+
+
+def _deep_chain(n: int, p: float, ring: int = 1) -> MDP:
+    """A Markov chain of *n* states in groups of *ring*: state s moves on (to the next
+    group's first state, the goal after the last) with *p*, to a bad sink with
+    ``(1 - p) / 2`` and to the next state of its own group with the rest (a cycle of
+    *ring* states: one component per group). The probability of the goal from the
+    start of group g of G is ``(2p / (1 + p)) ** (G - g)``."""
+    goal, bad = n, n + 1
+    rs, ip, succ, prob = [0], [0], [], []
+    for s in range(n):
+        g, i = divmod(s, ring)
+        nxt = (g + 1) * ring if (g + 1) * ring < n else goal
+        stay = g * ring + (i + 1) % ring
+        succ += [nxt, bad, stay]
+        prob += [p, (1 - p) / 2, (1 - p) / 2]
+        ip.append(len(succ))
+        rs.append(rs[-1] + 1)
+    for s in (goal, bad):
+        succ.append(s)
+        prob.append(1.0)
+        ip.append(len(succ))
+        rs.append(rs[-1] + 1)
+    return MDP.from_arrays(rs, ip, succ, prob, actions=["a"] * (len(ip) - 1),
+                           labels={"goal": np.arange(n + 2) == goal}, initial=0)
+
+
+@pytest.mark.parametrize("ring", [1, 5, reach.CHAIN_TINY + 1])
+def test_a_deep_chain_of_tiny_components_is_solved_at_once(ring):
+    """A Markov chain whose maybe states lie in thousands of layers of tiny components goes
+    to one solve of all of them ("policy"), with the topological method's values and
+    exact bounds; with a component larger than CHAIN_TINY it stays layered."""
+    groups = 600
+    m = _deep_chain(groups * ring, 0.97, ring)
+    r = reach.reachability(m, m.labels["goal"])
+    layered = reach.reachability(m, m.labels["goal"], method="topological")
+    assert r.method == ("topological" if ring > reach.CHAIN_TINY else "policy")
+    starts = np.arange(groups) * ring
+    q = 2 * 0.97 / (1 + 0.97)
+    exact = q ** (groups - np.arange(groups))
+    for res in (r, layered):
+        assert np.allclose(res.values[starts], exact, rtol=1e-11, atol=0)
+        assert np.all(res.lower[starts] <= exact * (1 + 1e-12))
+        assert np.all(res.upper[starts] >= exact * (1 - 1e-12))
+    assert np.allclose(r.values, layered.values, rtol=1e-11, atol=1e-300)
