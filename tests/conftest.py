@@ -14,8 +14,13 @@ import sys
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-if str(ROOT) not in sys.path:   # (the benchmarks package, when pytest runs from elsewhere)
-    sys.path.insert(0, str(ROOT))
+TESTS = ROOT / "tests"
+# the benchmarks package and the suite's helper modules (clirun, prism_gen, the test
+# modules others import from), however pytest was started: from elsewhere, or with
+# --import-mode=importlib, which puts neither folder on the path
+for _folder in (TESTS, ROOT):
+    if str(_folder) not in sys.path:
+        sys.path.insert(0, str(_folder))
 
 from benchmarks.instances import DATA as BENCHMARKS  # noqa: E402
 
