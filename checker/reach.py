@@ -630,10 +630,10 @@ def _warm_policy(system: _System, proper: np.ndarray, minimize: bool, sweeps: in
     P, starts, grp = system.P, system.starts, system.grp
     if k == 0 or sweeps <= 0:
         return proper
-    best = (np.minimum if minimize else np.maximum).reduceat
+    best = SegmentReduce(np.diff(np.append(starts, P.shape[0])), minimize=minimize)
     x = np.zeros(k)
     for _ in range(sweeps):
-        x = best(system.b + P @ x, starts)
+        x = best(system.b + P @ x)
     greedy = _group_best(system.b + P @ x, starts, grp, minimize)[1]
     # the states that leave along greedy rows: backward search from the rows that leave
     rows = P[greedy]

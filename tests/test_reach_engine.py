@@ -244,13 +244,20 @@ def _rings(blocks: int, size: int, eps: float = 1e-3) -> MDP:
             prob.append(1.0)
             ip.append(len(succ))
             rs.append(rs[-1] + 2)
+    return _with_sinks(rs, ip, succ, prob, goal, bad)
+
+
+def _with_sinks(rs: list, ip: list, succ: list, prob: list, goal: int, bad: int) -> MDP:
+    """The model of the rows so far (row starts, transition pointers, successors,
+    probabilities) with its last two states, *goal* (labelled "goal") and *bad*,
+    absorbing."""
     for s in (goal, bad):
         succ.append(s)
         prob.append(1.0)
         ip.append(len(succ))
         rs.append(rs[-1] + 1)
     return MDP.from_arrays(rs, ip, succ, prob, actions=["a"] * (len(ip) - 1),
-                           labels={"goal": np.arange(n) == goal}, initial=0)
+                           labels={"goal": np.arange(bad + 1) == goal}, initial=0)
 
 
 def test_end_components_give_up_interval_iteration_early():
@@ -413,13 +420,7 @@ def _deep_chain(n: int, p: float, ring: int = 1) -> MDP:
         prob += [p, (1 - p) / 2, (1 - p) / 2]
         ip.append(len(succ))
         rs.append(rs[-1] + 1)
-    for s in (goal, bad):
-        succ.append(s)
-        prob.append(1.0)
-        ip.append(len(succ))
-        rs.append(rs[-1] + 1)
-    return MDP.from_arrays(rs, ip, succ, prob, actions=["a"] * (len(ip) - 1),
-                           labels={"goal": np.arange(n + 2) == goal}, initial=0)
+    return _with_sinks(rs, ip, succ, prob, goal, bad)
 
 
 @pytest.mark.parametrize("ring", [1, 5, reach.CHAIN_TINY + 1])
